@@ -1,0 +1,1 @@
+"""MOOS-style behaviours and the helm that arbitrates them (no Zenoh, no simulator, no files but .bhv text)."""

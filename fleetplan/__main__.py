@@ -1,0 +1,5 @@
+import sys
+
+from fleetplan.cli import main
+
+sys.exit(main())

@@ -1,0 +1,1 @@
+"""One module per `fleetplan` sub-command; each exposes `register(subparsers)`."""

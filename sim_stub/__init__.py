@@ -1,0 +1,1 @@
+"""The world for dry runs: ship, AUV dynamics, currents, sensors, acoustics and magnetics."""
