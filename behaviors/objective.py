@@ -1,0 +1,204 @@
+"""Objective functions over the helm's decision space (heading, speed, depth), and their solver.
+
+MOOS-IvP builds each behaviour's IvP function as pieces over its sub-domain and solves the
+weighted sum by branch and bound.  Here an objective is a sum of *pieces*, each over one variable
+(a vector on that variable's grid) or over heading x speed jointly (a matrix on a coarser
+cell grid, constant within each cell, as MOOS's `uniform_piece = discrete @ course:3,speed:3`).
+Separable pieces are summed per variable and maximised independently; a coupled piece is solved
+exactly on the cell grid: within a cell the coupled term is constant, so the best heading and the
+best speed in a cell are the separable maxima there.  Nothing enumerates heading x speed x depth.
+
+Utilities follow MOOS's ZAIC conventions: 0..100 per function, times the behaviour's `pwt`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class Domain:
+    """The decision grid: MOOS's `Domain = course:0:359:360, speed:0:4:21, depth:0:100:101`.
+
+    `optional` names variables the helm may leave undecided without an all-stop (MOOS's
+    `:optional`).  The coupled cell grid groups `hs_heading_cell` headings by `hs_speed_cell`
+    speeds.
+    """
+    max_speed_mps: float = 3.0
+    speed_step_mps: float = 0.05
+    max_depth_m: float = 200.0
+    depth_step_m: float = 0.25
+    heading_step_deg: float = 1.0
+    optional: frozenset = frozenset({"depth"})
+    hs_heading_cell: int = 5
+    hs_speed_cell: int = 4
+
+    def __post_init__(self) -> None:
+        n_h = int(round(360.0 / self.heading_step_deg))
+        n_s = int(round(self.max_speed_mps / self.speed_step_mps)) + 1
+        n_d = int(round(self.max_depth_m / self.depth_step_m)) + 1
+        object.__setattr__(self, "heading_deg", np.arange(n_h) * self.heading_step_deg)
+        object.__setattr__(self, "speed_mps", np.arange(n_s) * self.speed_step_mps)
+        object.__setattr__(self, "depth_m", np.arange(n_d) * self.depth_step_m)
+        kh, ks = self.hs_heading_cell, self.hs_speed_cell
+        if n_h % kh:
+            raise ValueError("hs_heading_cell must divide the number of headings")
+        n_sc = -(-n_s // ks)
+        object.__setattr__(self, "n_hc", n_h // kh)
+        object.__setattr__(self, "n_sc", n_sc)
+        # cell centres, at which coupled pieces are evaluated
+        object.__setattr__(self, "cell_heading_deg",
+                           (np.arange(n_h // kh) * kh + (kh - 1) / 2.0) * self.heading_step_deg)
+        s_idx = np.minimum(np.arange(n_sc) * ks + (ks - 1) / 2.0, n_s - 1)
+        object.__setattr__(self, "cell_speed_mps", s_idx * self.speed_step_mps)
+        h = np.radians(self.cell_heading_deg)
+        # unit velocity components of each coupled cell (x east = sin, y north = cos)
+        object.__setattr__(self, "cell_vx", np.sin(h)[:, None] * self.cell_speed_mps[None, :])
+        object.__setattr__(self, "cell_vy", np.cos(h)[:, None] * self.cell_speed_mps[None, :])
+        object.__setattr__(self, "cell_vx32", self.cell_vx.ravel().astype(np.float32))
+        object.__setattr__(self, "cell_vy32", self.cell_vy.ravel().astype(np.float32))
+
+    def snap_heading(self, heading_deg: float) -> float:
+        return float(self.heading_deg[int(round((heading_deg % 360.0) / self.heading_step_deg)) % len(self.heading_deg)])
+
+
+# -- ZAIC-style one-variable pieces ---------------------------------------------------------
+
+def zaic_peak(grid: np.ndarray, summit: float, peakwidth: float, basewidth: float,
+              summitdelta: float = 0.0, minutil: float = 0.0, maxutil: float = 100.0,
+              wrap: float | None = None) -> np.ndarray:
+    """MOOS ZAIC_PEAK: flat-topped (or `summitdelta`-sloped) peak, linear skirts of `basewidth`.
+
+    Utility falls linearly from maxutil at the summit to maxutil - summitdelta at `peakwidth`
+    from it, then to minutil at `peakwidth + basewidth`.  `wrap` is the period of a circular
+    variable (360 for heading)."""
+    if wrap:
+        half = wrap / 2.0
+        d = np.abs((grid - summit + half) % wrap - half)
+    else:
+        d = np.abs(grid - summit)
+    sd = summitdelta if peakwidth > 0 else 0.0
+    edge = min(maxutil, maxutil - sd)
+    if peakwidth > 0 and basewidth > 0:
+        xp, fp = (0.0, peakwidth, peakwidth + basewidth), (maxutil, edge, minutil)
+    elif peakwidth > 0:
+        xp, fp = (0.0, peakwidth, peakwidth * (1 + 1e-12)), (maxutil, edge, minutil)
+    elif basewidth > 0:
+        xp, fp = (0.0, basewidth), (maxutil, minutil)
+    else:
+        return np.where(d <= 0, maxutil, minutil).astype(float)
+    return np.interp(d, xp, fp, right=minutil)
+
+
+def zaic_leq(grid: np.ndarray, summit: float, basewidth: float,
+             minutil: float = 0.0, maxutil: float = 100.0) -> np.ndarray:
+    """MOOS ZAIC_LEQ: full utility up to `summit`, falling linearly to minutil over basewidth."""
+    out = np.full(grid.shape, maxutil, dtype=float)
+    over = grid > summit
+    if basewidth > 0:
+        out[over] = np.maximum(minutil, maxutil - (maxutil - minutil) * (grid[over] - summit) / basewidth)
+    else:
+        out[over] = minutil
+    return out
+
+
+def zaic_heq(grid: np.ndarray, summit: float, basewidth: float,
+             minutil: float = 0.0, maxutil: float = 100.0) -> np.ndarray:
+    """MOOS ZAIC_HEQ: full utility from `summit` up, falling linearly below it over basewidth."""
+    out = np.full(grid.shape, maxutil, dtype=float)
+    under = grid < summit
+    if basewidth > 0:
+        out[under] = np.maximum(minutil, maxutil - (maxutil - minutil) * (summit - grid[under]) / basewidth)
+    else:
+        out[under] = minutil
+    return out
+
+
+@dataclass
+class Objective:
+    """A behaviour's objective: pieces on heading, speed, depth (1-D) and heading x speed cells."""
+    pwt: float = 100.0
+    heading: np.ndarray | None = None
+    speed: np.ndarray | None = None
+    depth: np.ndarray | None = None
+    hs: np.ndarray | None = None     # (domain.n_hc, domain.n_sc) on the coupled cell grid
+
+    @property
+    def variables(self) -> tuple[str, ...]:
+        v = []
+        if self.heading is not None or self.hs is not None:
+            v.append("heading")
+        if self.speed is not None or self.hs is not None:
+            v.append("speed")
+        if self.depth is not None:
+            v.append("depth")
+        return tuple(v)
+
+    def finite(self) -> bool:
+        return all(a is None or bool(np.isfinite(a).all()) for a in (self.heading, self.speed, self.depth, self.hs))
+
+
+def coupled_heading_speed(domain: Domain, heading_util: np.ndarray, speed_util: np.ndarray,
+                          heading_pct: float = 50.0, speed_pct: float = 50.0) -> tuple[np.ndarray, np.ndarray]:
+    """MOOS's OF_Coupler for separable course and speed functions: a weighted sum, kept separable."""
+    tot = heading_pct + speed_pct
+    return heading_util * (heading_pct / tot), speed_util * (speed_pct / tot)
+
+
+@dataclass(frozen=True)
+class Solution:
+    heading_deg: float | None
+    speed_mps: float | None
+    depth_m: float | None
+    utility: float
+
+
+def solve(domain: Domain, objectives: list[Objective]) -> Solution:
+    """The decision maximising sum(pwt * utility) over the objectives' variables."""
+    H = S = D = HS = None
+    for o in objectives:
+        w = o.pwt
+        if o.heading is not None:
+            H = o.heading * w if H is None else H + o.heading * w
+        if o.speed is not None:
+            S = o.speed * w if S is None else S + o.speed * w
+        if o.depth is not None:
+            D = o.depth * w if D is None else D + o.depth * w
+        if o.hs is not None:
+            HS = o.hs * w if HS is None else HS + o.hs * w
+    util = 0.0
+    heading = speed = depth = None
+    if D is not None:
+        i = int(np.argmax(D))
+        depth, util = float(domain.depth_m[i]), util + float(D[i])
+    if HS is None:
+        if H is not None:
+            i = int(np.argmax(H))
+            heading, util = float(domain.heading_deg[i]), util + float(H[i])
+        if S is not None:
+            i = int(np.argmax(S))
+            speed, util = float(domain.speed_mps[i]), util + float(S[i])
+        return Solution(heading, speed, depth, util)
+    kh, ks = domain.hs_heading_cell, domain.hs_speed_cell
+    n_h, n_s = len(domain.heading_deg), len(domain.speed_mps)
+    if H is None:
+        H = np.zeros(n_h)
+    if S is None:
+        S = np.zeros(n_s)
+    Hc = H.reshape(domain.n_hc, kh)
+    h_in = Hc.argmax(axis=1)
+    h_best = Hc[np.arange(domain.n_hc), h_in]
+    pad = domain.n_sc * ks - n_s
+    Sp = np.concatenate([S, np.full(pad, -np.inf)]) if pad else S
+    Sc = Sp.reshape(domain.n_sc, ks)
+    s_in = Sc.argmax(axis=1)
+    s_best = Sc[np.arange(domain.n_sc), s_in]
+    total = HS + h_best[:, None] + s_best[None, :]
+    flat = int(np.argmax(total))
+    ci, cj = divmod(flat, domain.n_sc)
+    hi = ci * kh + int(h_in[ci])
+    si = cj * ks + int(s_in[cj])
+    return Solution(float(domain.heading_deg[hi]), float(domain.speed_mps[si]), depth,
+                    util + float(total[ci, cj]))
