@@ -34,6 +34,9 @@ STREAMS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "nav": (("t", "north_m", "east_m", "depth_m", "heading_deg"), ()),
     "truth": (("t", "north_m", "east_m", "depth_m", "roll_deg", "pitch_deg", "heading_deg", "speed_mps"), ()),
 }
+# columns kept when present: the ping time of a round-trip range lets a filter model the
+# vehicle's motion during the round trip
+OPTIONAL_COLUMNS: dict[str, tuple[str, ...]] = {"ranges": ("t_ping",)}
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,7 +94,8 @@ def read_vlog(directory: str | Path, *, streams: tuple[str, ...] | None = None) 
             continue
         p = directory / f"{name}.csv"
         if p.exists():
-            tables[name] = read_csv(p, required=cols, text_columns=text,
+            tables[name] = read_csv(p, required=cols, optional=OPTIONAL_COLUMNS.get(name, ()),
+                                    text_columns=text,
                                     monotonic=None if name == "beacons" else "t")
     known = {"format", "vehicle", "epoch", "origin", "sound_speed_mps", "declination_deg"}
 
