@@ -1,0 +1,97 @@
+"""The ship: follows a planned track (a LocalTrack), optionally perturbed, as a pure function of t.
+
+Perturbations a real ship has: late or early at a pass (the schedule slips by D seconds over a
+ramp, so the ship slows or hurries by at most ~20 %), a speed error (time runs at 1+e along the
+track), and wander (a smooth lateral offset and heading wobble from helm and sea). The
+transponders ride at lever arms in the ship frame. What the ship *reports* (its GPS and gyro)
+is the truth plus noise; vehicles and logs only ever see the report.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fleetplan.track import LocalTrack
+
+
+@dataclass(frozen=True)
+class Lateness:
+    t_gate: float     # the pass's planned gate time
+    late_s: float     # > 0 late, < 0 early
+
+    def delay(self, t: np.ndarray) -> np.ndarray:
+        ramp = max(300.0, 5.0 * abs(self.late_s))
+        start = self.t_gate - ramp - 60.0
+        return self.late_s * np.clip((t - start) / ramp, 0.0, 1.0)
+
+
+@dataclass(frozen=True, eq=False)
+class Ship:
+    track: LocalTrack
+    transponders: tuple[dict, ...] = ()          # {id, x, y, z} ship frame, m
+    lateness: tuple[Lateness, ...] = ()
+    speed_error: float = 0.0
+    wander_m: float = 0.0
+    wander_period_s: float = 300.0
+    heading_wobble_deg: float = 0.0
+    phases: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    length_m: float = 60.0
+
+    def __post_init__(self) -> None:
+        # unwrapped once: LocalTrack.at unwraps on every call, and the world asks thousands of times
+        object.__setattr__(self, "_h_unwrapped", np.unwrap(np.radians(self.track.heading_deg)))
+
+    def _track_time(self, t: np.ndarray) -> np.ndarray:
+        tau = self.track.t[0] + (t - self.track.t[0]) * (1.0 + self.speed_error)
+        for late in self.lateness:
+            tau = tau - late.delay(t)
+        return tau
+
+    def state(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """True (north, east, heading_rad) of the reference point at times t."""
+        t = np.atleast_1d(np.asarray(t, float))
+        tau = self._track_time(t)
+        tr = self.track
+        n, e = np.interp(tau, tr.t, tr.north), np.interp(tau, tr.t, tr.east)
+        h = np.interp(tau, tr.t, self._h_unwrapped)
+        if self.wander_m:
+            w = 2 * np.pi / self.wander_period_s
+            off = self.wander_m * (0.7 * np.sin(w * t + self.phases[0]) + 0.3 * np.sin(2.7 * w * t + self.phases[1]))
+            n = n - off * np.sin(h)
+            e = e + off * np.cos(h)
+        if self.heading_wobble_deg:
+            w = 2 * np.pi / 40.0
+            h = h + np.radians(self.heading_wobble_deg) * (0.6 * np.sin(w * t + self.phases[2])
+                                                          + 0.4 * np.sin(2.3 * w * t + self.phases[3]))
+        return n, e, h
+
+    def speed_mps(self, t) -> np.ndarray:
+        """True speed over ground at times t (central difference over 1 s)."""
+        t = np.atleast_1d(np.asarray(t, float))
+        n1, e1, _ = self.state(t + 0.5)
+        n0, e0, _ = self.state(t - 0.5)
+        return np.hypot(n1 - n0, e1 - e0)
+
+    def transponder_ned(self, t, index: int) -> np.ndarray:
+        """(M,3) NED position of transponder `index` at times t."""
+        n, e, h = self.state(t)
+        tp = self.transponders[index]
+        x, y, z = float(tp["x"]), float(tp["y"]), float(tp.get("z", 2.0))
+        c, s = np.cos(h), np.sin(h)
+        return np.column_stack([n + c * x - s * y, e + s * x + c * y, np.full_like(n, z)])
+
+    @property
+    def t_span(self) -> tuple[float, float]:
+        return float(self.track.t[0]), float(self.track.t[-1])
+
+
+def straight_track(north0: float, east0: float, heading_deg: float, speed_mps: float,
+                   t0: float, t1: float) -> LocalTrack:
+    """A ship on a straight line at constant speed (for worlds without a plan)."""
+    t = np.array([t0, t1], float)
+    h = np.radians(heading_deg)
+    d = speed_mps * (t - t0)
+    return LocalTrack(t=t, north=north0 + d * np.cos(h), east=east0 + d * np.sin(h),
+                      heading_deg=np.full(2, heading_deg % 360.0), speed_mps=np.full(2, speed_mps))

@@ -1,0 +1,739 @@
+"""The world a dry run flies in: vehicles, ship, water, magnetic field, sensors and acoustics.
+
+    world = World.from_plan(plan, config, seed)      # or World.single(...) without a plan
+    drivers = world.drivers()                        # name -> VehicleDriver (fleetplan.vehicle_io)
+    drivers["auv1"].command(Actuators(rpm=1500))
+    world.step(0.25); readings = drivers["auv1"].read()
+    world.write_run(run_dir)                         # ship.csv, vehicles/<name>/ (+ truth.csv)
+
+Dynamics run at a fixed step (`world.dt`, config `world.dt_s`); sensors are sampled
+afterwards, in blocks, from the recorded states (interpolated to each sensor's own clock), so
+the cost per sample is a few vectorised numpy operations over all vehicles at once. Every
+component draws from its own Generator keyed by (seed, component name): a seed and the same
+sequence of step/command calls reproduce a run exactly.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+
+import numpy as np
+
+from fleetplan.csvio import write_csv
+from fleetplan.errors import UserError
+from fleetplan.geodesy import Origin, ned_to_geodetic
+from fleetplan.geomag import earth_field_ned
+from fleetplan.plan import parse_epoch
+from fleetplan.vehicle_io import Actuators, SensorReading
+from fleetplan.vlog import VehicleLog, write_vlog
+from sim_stub import acoustics, sensors
+from sim_stub.acoustic_link import AcousticLink
+from sim_stub.config import load_ship_model, load_sim_config, load_vehicle_params
+from sim_stub.current import Current
+from sim_stub.magnetics import (EarthField, ShipMagnet, VehicleMagnet, fluxgate_decimate, ned_to_body,
+                                pilings_from_config, rot_body_to_ned)
+from sim_stub.ship import Lateness, Ship
+from sim_stub.vehicle import (H_AD, H_AE, H_AN, H_CE, H_CN, H_D, H_DPITCH, H_DROLL, H_DYAW, H_E,
+                              H_N, H_PITCH, H_ROLL, H_RPM, H_U, H_VD, H_VE, H_VN, H_YAW, AuvParams,
+                              Fleet, body_rates)
+
+MAG_ROWS = (H_N, H_E, H_D, H_ROLL, H_PITCH, H_YAW, H_RPM)          # what the fluxgate needs
+IMU_ROWS = (H_ROLL, H_PITCH, H_YAW, H_DROLL, H_DPITCH, H_DYAW, H_AN, H_AE, H_AD)
+SHIP_REACH_M = 300.0   # beyond this a 60 m ship's field is under 0.3 nT
+KEEP_S = 30.0          # recent states kept for interpolation (longest acoustic round trip + margin)
+
+
+def _rng(seed: int, name: str) -> np.random.Generator:
+    return np.random.default_rng([int(seed), zlib.crc32(name.encode())])
+
+
+@dataclass(frozen=True)
+class Beacon:
+    id: str
+    north_m: float = 0.0
+    east_m: float = 0.0
+    depth_m: float = 0.0
+    ship_index: int | None = None     # None: fixed on the bottom; else a ship transponder
+
+
+class SimDriver:
+    """A vehicle's drivers as an agent sees them (fleetplan.vehicle_io.VehicleDriver)."""
+
+    def __init__(self, world: "World", index: int, name: str) -> None:
+        self.world, self.index, self.name = world, index, name
+
+    def read(self) -> list[SensorReading]:
+        return self.world._drain(self.index)
+
+    def command(self, actuators: Actuators) -> None:
+        self.world._command(self.index, actuators)
+
+
+class World:
+    def __init__(self, *, epoch: datetime, origin: Origin, names: list[str], config: dict | str | Path | None = None,
+                 seed: int = 0, vehicle: str | Path | dict | None = None, ship: Ship | None = None,
+                 fixed_beacons: list[Beacon] | None = None) -> None:
+        cfg = config if isinstance(config, dict) else load_sim_config(config)
+        self.cfg, self.seed, self.epoch, self.origin = cfg, int(seed), epoch, origin
+        self.names = list(names)
+        n = len(self.names)
+        if n == 0:
+            raise UserError("a world needs at least one vehicle")
+        vp = vehicle if isinstance(vehicle, dict) else load_vehicle_params(vehicle or cfg["world"]["vehicle"])
+        self.vehicle_params = vp
+        self.auv = AuvParams.from_params(vp)
+        self.dt = float(cfg["world"]["dt_s"])
+        self.fleet = Fleet(n, self.auv, _rng(seed, "dynamics"), self.dt)
+        self.current = Current.from_config(cfg["water"], _rng(seed, "current"))
+        main = earth_field_ned(origin.lat, origin.lon, epoch)
+        e = cfg["earth"]
+        self.earth = EarthField(main, np.asarray(e["site_offset_nt"], float), e["drift_amplitude_nt"],
+                                e["drift_period_s"], e["drift_rate_nt_per_h"],
+                                float(_rng(seed, "earth").uniform(0, 2 * np.pi)))
+        self.declination_deg = float(np.degrees(np.arctan2(main[1], main[0])))   # what vehicles believe
+        self.lat_rad = np.radians(origin.lat)
+        self.ship = ship
+        self.ship_magnet = None
+        if ship is not None:
+            self.ship_magnet = ShipMagnet.from_model(load_ship_model(cfg["world"]["ship_model"]), ship.length_m)
+        self.pilings = pilings_from_config(cfg["pilings"])
+        beacons = list(fixed_beacons or []) + [
+            Beacon(str(b["id"]), float(b["north_m"]), float(b["east_m"]), float(b["depth_m"]))
+            for b in cfg["ranging"]["beacons"]]
+        if ship is not None:
+            beacons += [Beacon(str(tp["id"]), ship_index=k) for k, tp in enumerate(ship.transponders)]
+        self.beacons = beacons
+        self._beacon_ids = np.array([b.id for b in beacons], dtype=object)
+        self._beacon_fixed = np.array([b.ship_index is None for b in beacons], bool)
+        self._beacon_pos = np.array([[b.north_m, b.east_m, b.depth_m] for b in beacons], float).reshape(-1, 3)
+        self._beacon_lever = np.zeros((len(beacons), 3))      # ship frame, for the ship's transponders
+        for j, b in enumerate(beacons):
+            if b.ship_index is not None:
+                tp = ship.transponders[b.ship_index]
+                try:
+                    self._beacon_lever[j] = (float(tp["x"]), float(tp["y"]), float(tp.get("z", 2.0)))
+                except (KeyError, TypeError, ValueError):
+                    raise UserError("needs numbers x, y (and z) in the ship frame, m",
+                                    key=f"ship.transponders[{b.ship_index}]") from None
+        self.c_water = float(cfg["water"]["sound_speed_mps"])
+        self.c_assumed = float(round(self.c_water + cfg["ranging"]["sound_speed_error_mps"]
+                                     * _rng(seed, "soundspeed").standard_normal(), 2))
+        mrng = _rng(seed, "vehicle-magnetics")
+        self.magnets = [VehicleMagnet.draw(vp["magnetic"], mrng) for _ in range(n)]
+        self.errors = sensors.VehicleErrors.draw(n, cfg, _rng(seed, "sensor-errors"))
+        self.rngs = {s: _rng(seed, s) for s in ("compass", "attitude", "depth", "speed", "imu", "gps",
+                                                "mag", "mag-flicker", "ranges", "ship", "gaps")}
+        fl = cfg["magnetometer"]
+        a = np.exp(-1.0 / (fl["rate_hz"] * fl["flicker_tau_s"]))
+        self.flicker_state = a * fl["flicker_nt"] * _rng(seed, "flicker0").standard_normal((1, n * 3))
+        self.link = AcousticLink(["ship", *self.names], self.position, cfg["link"], seed, self.c_water)
+        self._ripple = np.array([m.ripple_nt for m in self.magnets])
+        self.t = 0.0
+        self.t_done = 0.0
+        self.t_done_s = {s: 0.0 for s in self.SENSOR_STREAMS}
+        self._reset_buffer(0.0)
+        self.logs: list[dict[str, list[dict]]] = [dict() for _ in range(n)]
+        self.queues: list[list[tuple[str, dict]]] = [[] for _ in range(n)]
+        self.delayed: list[list[tuple[float, str, dict]]] = [[] for _ in range(n)]   # messages in flight
+        self.deliver = set(cfg["world"]["deliver"])
+        self.lost_at = np.full(n, np.inf)
+        self._stopped = np.zeros(n, bool)
+        self.pending = np.zeros((0, 4))
+        self.gaps = [tuple(g) for g in cfg["magnetometer"]["gaps"]]
+        self.ship_log: list[dict] = []
+        self.beacons_sent = False
+        self.next_ship_report = 0.0
+
+    # ---- construction -------------------------------------------------------------------
+    @classmethod
+    def from_plan(cls, plan, config: dict | str | Path | None = None, seed: int = 0,
+                  vehicle: str | Path | dict | None = None) -> "World":
+        """Vehicles at their first waypoints (pointing at the second), the ship on its track."""
+        cfg = config if isinstance(config, dict) else load_sim_config(config)
+        sc = cfg["ship"]
+        gates = {p.index: p.t_gate for p in plan.passes}
+        lateness = []
+        for item in sc["late_s"]:
+            k = int(item["pass"])
+            if k not in gates:
+                raise UserError(f"the plan has no pass {k}", key="ship.late_s")
+            lateness.append(Lateness(gates[k], float(item["late_s"])))
+        tps = tuple(dict(tp) for tp in plan.ship.get("transponders", ()))
+        ship = Ship(plan.ship_track, tps, tuple(lateness), float(sc["speed_error"]), float(sc["wander_m"]),
+                    float(sc["wander_period_s"]), float(sc["heading_wobble_deg"]),
+                    _rng(seed, "ship-wander").uniform(0, 2 * np.pi, 6),
+                    float(plan.ship.get("length_m", 60.0)))
+        world = cls(epoch=plan.epoch, origin=plan.origin, names=[v.name for v in plan.vehicles],
+                    config=cfg, seed=seed, vehicle=vehicle, ship=ship)
+        t0 = min(v.waypoints[0].t for v in plan.vehicles if v.waypoints)
+        for i, v in enumerate(plan.vehicles):
+            w0 = v.waypoints[0]
+            w1 = v.waypoints[1] if len(v.waypoints) > 1 else w0
+            hdg = np.arctan2(w1.east - w0.east, w1.north - w0.north)
+            world.place(v.name, w0.north, w0.east, w0.depth, np.degrees(hdg))
+        world.t = world.t_done = float(t0)
+        world.t_done_s = {s: world.t for s in world.SENSOR_STREAMS}
+        world._reset_buffer(world.t)
+        world.next_ship_report = world.t
+        return world
+
+    @classmethod
+    def single(cls, *, origin: Origin | None = None, epoch: datetime | None = None,
+               config: dict | str | Path | None = None, seed: int = 0, name: str = "auv1",
+               north_m: float = 0.0, east_m: float = 0.0, depth_m: float = 0.0, heading_deg: float = 0.0,
+               speed_mps: float = 0.0, ship: Ship | None = None,
+               vehicle: str | Path | dict | None = None) -> "World":
+        """One vehicle, no plan: a test course with fixed transponders and pilings from `config`
+        (origin and epoch default to its [site], the paper's Bayview range)."""
+        cfg = config if isinstance(config, dict) else load_sim_config(config)
+        site = cfg["site"]
+        origin = origin or Origin(float(site["lat"]), float(site["lon"]))
+        epoch = epoch or parse_epoch(site["epoch"], key="site.epoch")
+        w = cls(epoch=epoch, origin=origin, names=[name], config=cfg, seed=seed, vehicle=vehicle, ship=ship)
+        w.place(name, north_m, east_m, depth_m, heading_deg, speed_mps)
+        return w
+
+    def place(self, name: str, north_m: float, east_m: float, depth_m: float, heading_deg: float,
+              speed_mps: float = 0.0) -> None:
+        i = self.names.index(name)
+        self.fleet.place(i, north_m, east_m, depth_m, np.radians(heading_deg), speed_mps)
+        self._arrays()
+        self._X[-1] = self.fleet.x
+
+    def lose(self, name: str, t: float | None = None) -> None:
+        """From time t the vehicle is lost: no readings reach its agent, commands are ignored,
+        its motor stops and it floats up; truth keeps recording where it goes."""
+        self.lost_at[self.names.index(name)] = self.t if t is None else float(t)
+
+    def drivers(self) -> dict[str, SimDriver]:
+        return {name: SimDriver(self, i, name) for i, name in enumerate(self.names)}
+
+    # ---- time ---------------------------------------------------------------------------
+    def step(self, duration_s: float) -> None:
+        """Advance the world by duration_s.
+
+        Dynamics take whole fixed steps; the remainder carries over to the next call, so
+        repeated step(0.25) with dt 0.1 advances 0.2, 0.3, 0.2, ... and stays on schedule.
+        `world.t` is the time actually reached (readings are complete up to it).
+        """
+        self.t_target = max(getattr(self, "t_target", self.t), self.t) + float(duration_s)
+        steps = int(np.floor((self.t_target - self.t) / self.dt + 1e-6))
+        chunk = max(1, int(round(self.cfg["world"]["chunk_s"] / self.dt)))
+        fleet, cur, dt = self.fleet, self.current, self.dt
+        next_loss = self.lost_at[~self._stopped].min(initial=np.inf)
+        for k in range(steps):
+            if self.t >= next_loss:
+                newly = (self.lost_at <= self.t) & ~self._stopped
+                fleet.stop(newly)
+                self._stopped |= newly
+                next_loss = self.lost_at[~self._stopped].min(initial=np.inf)
+            if cur.uniform:
+                cn, ce = cur.at_fast(self.t, None, None)
+            else:
+                x = fleet.x
+                cn, ce = cur.at(self.t, x[H_N], x[H_E])
+            self.buf_x.append(fleet.step(cn, ce))
+            self.t = round(self.t + dt, 9)
+            self.buf_t.append(self.t)
+            if (k + 1) % chunk == 0:
+                self._process()
+        self._process()
+
+    def run_until(self, t: float) -> None:
+        if t > self.t:
+            self.t_target = self.t
+            self.step(t - self.t)
+
+    def position(self, name: str, t: float) -> np.ndarray:
+        """True (north, east, depth) of a vehicle or of "ship" at time t (recent past or now)."""
+        if name == "ship":
+            if self.ship is None:
+                raise KeyError(name)
+            n, e, _ = self.ship.state(t)
+            return np.array([n[0], e[0], 0.0])
+        i = self.names.index(name)
+        T, X = self._arrays()
+        return np.array([np.interp(t, T, X[:, r, i]) for r in (H_N, H_E, H_D)])
+
+    def _reset_buffer(self, t: float) -> None:
+        self.buf_t: list[float] = []          # steps not yet converted to arrays
+        self.buf_x: list = []                 # one tuple of states per vehicle per step
+        self._T = np.array([t], float)
+        self._X = self.fleet.x[None].copy()   # (T, rows, N) recent states
+
+    def _arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """Recent (times, states); new steps are converted once, here."""
+        if self.buf_t:
+            new_x = np.asarray(self.buf_x, float).transpose(0, 2, 1)
+            self._T = np.concatenate([self._T, np.asarray(self.buf_t)])
+            self._X = np.concatenate([self._X, new_x])
+            self.buf_t, self.buf_x = [], []
+        return self._T, self._X
+
+    def truth(self, name: str) -> dict:
+        """The vehicle's true state now (SI units, heading in degrees true)."""
+        x = self.fleet.x[:, self.names.index(name)]
+        return {"t": self.t, "north_m": x[H_N], "east_m": x[H_E], "depth_m": x[H_D],
+                "roll_deg": np.degrees(x[H_ROLL]), "pitch_deg": np.degrees(x[H_PITCH]),
+                "heading_deg": float(np.degrees(x[H_YAW]) % 360.0),
+                "speed_mps": float(np.sqrt(x[H_VN] ** 2 + x[H_VE] ** 2 + x[H_VD] ** 2)), "surge_mps": x[H_U]}
+
+    # ---- agents -------------------------------------------------------------------------
+    def _command(self, i: int, a: Actuators) -> None:
+        if self.lost_at[i] <= self.t:
+            return
+        self.fleet.command(i, a.rpm, a.rudder_rad, a.elevator_rad)
+
+    def _drain(self, i: int) -> list[SensorReading]:
+        out: list[SensorReading] = []
+        if self.delayed[i]:
+            due = [d for d in self.delayed[i] if d[0] <= self.t and d[0] < self.lost_at[i]]
+            self.delayed[i] = [d for d in self.delayed[i] if d[0] > self.t]
+            self.queues[i] += [(stream, cols) for _, stream, cols in due]
+        for stream, cols in self.queues[i]:
+            names = list(cols)
+            for vals in zip(*(cols[c].tolist() if isinstance(cols[c], np.ndarray) else cols[c] for c in names)):
+                out.append(SensorReading(stream, dict(zip(names, vals))))
+        self.queues[i] = []
+        # in order of arrival: a message carries its send time `t` and arrival `t_received`
+        out.sort(key=lambda r: r.row.get("t_received", r.row["t"]))
+        return out
+
+    def _emit(self, i: int, stream: str, cols: dict, *, log: bool = True) -> None:
+        if len(cols["t"]) == 0:
+            return
+        if log:
+            self.logs[i].setdefault(stream, []).append(cols)
+        if stream in self.deliver:
+            if self.lost_at[i] == np.inf:
+                self.queues[i].append((stream, cols))
+                return
+            alive = np.asarray(cols["t"]) < self.lost_at[i]
+            if alive.all():
+                self.queues[i].append((stream, cols))
+            elif alive.any():
+                self.queues[i].append((stream, {k: np.asarray(v)[alive] for k, v in cols.items()}))
+
+    # ---- sensors ------------------------------------------------------------------------
+    def _times(self, rate_hz: float, t_a: float, t_b: float) -> np.ndarray:
+        k0 = np.floor(t_a * rate_hz + 1e-9) + 1
+        k1 = np.floor(t_b * rate_hz + 1e-9)
+        return np.arange(k0, k1 + 1) / rate_hz
+
+    def _interp(self, T: np.ndarray, X: np.ndarray, ts: np.ndarray, rows=None) -> np.ndarray:
+        """(len(ts), rows, N) states at times ts, linear between dynamics steps (only `rows` filled)."""
+        j = np.clip(np.searchsorted(T, ts), 1, len(T) - 1)
+        w = ((ts - T[j - 1]) / (T[j] - T[j - 1]))[:, None, None]
+        if rows is None:
+            return X[j - 1] * (1.0 - w) + X[j] * w
+        S = np.zeros((len(ts),) + X.shape[1:])
+        Xr = X[:, rows, :]
+        S[:, rows, :] = Xr[j - 1] * (1.0 - w) + Xr[j] * w
+        return S
+
+    def _field_ned(self, ts: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(Earth field, total local field), both (M,3) flattened over (time, vehicle)."""
+        n = S.shape[2]
+        earth = np.repeat(self.earth.at(ts), n, axis=0)
+        pts = np.stack([S[:, H_N, :], S[:, H_E, :], S[:, H_D, :]], -1).reshape(-1, 3)
+        total = earth.copy()
+        if self.ship is not None:
+            sn, se, sh = self.ship.state(ts)
+            sne = np.repeat(np.column_stack([sn, se]), n, axis=0)
+            near = np.hypot(pts[:, 0] - sne[:, 0], pts[:, 1] - sne[:, 1]) < SHIP_REACH_M
+            if near.any():
+                total[near] += self.ship_magnet.field_nt(pts[near], sne[near], np.repeat(sh, n)[near], earth[near])
+        for p in self.pilings:
+            total += p.field_nt(pts, earth)
+        return earth, total
+
+    SENSOR_STREAMS = ("compass", "attitude", "depth", "speed", "imu", "mag", "gps", "truth_full")
+
+    def _process(self, force: bool = False) -> None:
+        """Sample sensors up to now: streams an agent receives at once, the rest (log only:
+        the 50 Hz magnetometer, truth) in blocks of chunk_s, or all when `force`."""
+        t_b = self.t
+        T, X = self._arrays()
+        chunk = self.cfg["world"]["chunk_s"]
+        cache: dict = {}
+        for stream in self.SENSOR_STREAMS:
+            t_a = self.t_done_s[stream]
+            if t_b <= t_a or not (force or stream in self.deliver or t_b - t_a >= chunk - 1e-9):
+                continue
+            rate = self.cfg["world"]["truth_rate_hz"] if stream == "truth_full" else \
+                self.cfg["magnetometer" if stream == "mag" else stream]["rate_hz"]
+            rows = MAG_ROWS if stream == "mag" else IMU_ROWS if stream == "imu" else None
+            key = (rate, t_a, rows)
+            if key not in cache:
+                ts = self._times(rate, t_a, t_b)
+                cache[key] = (ts, self._interp(T, X, ts, rows) if len(ts) else None)
+            ts, S = cache[key]
+            if len(ts):
+                getattr(self, "_s_" + stream)(ts, S, t_a, t_b)
+            self.t_done_s[stream] = t_b
+        if t_b > self.t_done:
+            self._ranging(T, X, self.t_done, t_b)
+            self._ship_reports(self.t_done, t_b)
+            self.t_done = t_b
+        oldest = min(self.t_done_s.values())
+        keep = int(np.searchsorted(T, min(oldest, t_b - KEEP_S) - 1e-9)) - 1
+        if keep > 0:
+            self._T, self._X = self._T[keep:], self._X[keep:]
+
+    def flush(self) -> None:
+        """Sample every stream up to now (done before any log is read or written)."""
+        self._process(force=True)
+
+    def _split(self, stream: str, ts: np.ndarray, cols: dict) -> None:
+        """Columns laid out (time, vehicle) flattened -> one emit per vehicle."""
+        n = len(self.names)
+        shaped = {k: np.asarray(v).reshape(len(ts), n) for k, v in cols.items()}
+        for i in range(n):
+            self._emit(i, stream, {"t": ts, **{k: v[:, i].copy() for k, v in shaped.items()}})
+
+    @staticmethod
+    def _flat(S, r):
+        return S[:, r, :].reshape(-1)
+
+    def _vi(self, ts):
+        return np.tile(np.arange(len(self.names)), len(ts))
+
+    def _s_compass(self, ts, S, t_a, t_b):
+        _, b_local = self._field_ned(ts, S)
+        h = sensors.compass_deg(self._flat(S, H_YAW), b_local, self._vi(ts), self.errors,
+                                self.cfg["compass"]["noise_deg"], self.rngs["compass"])
+        self._split("compass", ts, {"heading_deg": h})
+
+    def _specific_force(self, S):
+        f = self._flat
+        R = rot_body_to_ned(f(S, H_ROLL), f(S, H_PITCH), f(S, H_YAW))
+        acc = np.column_stack([f(S, H_AN), f(S, H_AE), f(S, H_AD)])
+        return R, sensors.specific_force(acc, R)
+
+    def _s_attitude(self, ts, S, t_a, t_b):
+        _, fb = self._specific_force(S)
+        roll, pitch = sensors.attitude_deg(fb, self._vi(ts), self.errors, self.cfg["attitude"]["noise_deg"],
+                                           self.rngs["attitude"])
+        self._split("attitude", ts, {"roll_deg": roll, "pitch_deg": pitch})
+
+    def _s_depth(self, ts, S, t_a, t_b):
+        d = sensors.depth_m(self._flat(S, H_D), self._vi(ts), self.errors, self.cfg["depth"]["noise_m"],
+                            self.rngs["depth"])
+        self._split("depth", ts, {"depth_m": d})
+
+    def _s_speed(self, ts, S, t_a, t_b):
+        sp = sensors.speed_mps(self._flat(S, H_RPM), self._vi(ts), self.errors, self.auv.speed_per_rpm,
+                               self.cfg["speed"]["noise_mps"], self.rngs["speed"])
+        self._split("speed", ts, {"speed_mps": sp})
+
+    def _s_imu(self, ts, S, t_a, t_b):
+        f = self._flat
+        R, fb = self._specific_force(S)
+        rates = np.column_stack(body_rates(f(S, H_ROLL), f(S, H_PITCH), f(S, H_DROLL), f(S, H_DPITCH), f(S, H_DYAW)))
+        a, w = sensors.imu(fb, rates, R, self.lat_rad, self._vi(ts), self.errors, self.cfg["imu"], self.rngs["imu"])
+        self._split("imu", ts, {"ax": a[:, 0], "ay": a[:, 1], "az": a[:, 2],
+                                "wx": w[:, 0], "wy": w[:, 1], "wz": w[:, 2]})
+
+    def _s_gps(self, ts, S, t_a, t_b):
+        cfg, n = self.cfg["gps"], len(self.names)
+        surf = self._flat(S, H_D) < cfg["max_depth_m"]
+        if not surf.any():
+            return
+        g = self.rngs["gps"]
+        k = int(surf.sum())
+        nn = self._flat(S, H_N)[surf] + cfg["noise_m"] * g.standard_normal(k)
+        ee = self._flat(S, H_E)[surf] + cfg["noise_m"] * g.standard_normal(k)
+        lat, lon = ned_to_geodetic(nn, ee, self.origin)
+        tt, vi = np.repeat(ts, n)[surf], self._vi(ts)[surf]
+        for i in range(n):
+            sel = vi == i
+            if sel.any():
+                self._emit(i, "gps", {"t": tt[sel], "lat": np.atleast_1d(lat)[sel], "lon": np.atleast_1d(lon)[sel]})
+
+    def _s_truth_full(self, ts, S, t_a, t_b):
+        f = self._flat
+        vn, ve, vd = f(S, H_VN), f(S, H_VE), f(S, H_VD)
+        self._split("truth_full", ts, {
+            "north_m": f(S, H_N), "east_m": f(S, H_E), "depth_m": f(S, H_D),
+            "roll_deg": np.degrees(f(S, H_ROLL)), "pitch_deg": np.degrees(f(S, H_PITCH)),
+            "heading_deg": np.mod(np.degrees(f(S, H_YAW)), 360.0),
+            "speed_mps": np.sqrt(vn * vn + ve * ve + vd * vd), "surge_mps": f(S, H_U),
+            "vn_mps": vn, "ve_mps": ve, "vd_mps": vd, "current_n_mps": f(S, H_CN),
+            "current_e_mps": f(S, H_CE), "yaw_rate_dps": np.degrees(f(S, H_DYAW)), "rpm": f(S, H_RPM)})
+
+    def _s_mag(self, ts, S, t_a, t_b) -> None:
+        cfg = self.cfg["magnetometer"]
+        n = len(self.names)
+        f = self._flat
+        vi = self._vi(ts)
+        _, b_ned = self._field_ned(ts, S)
+        b_body = ned_to_body(f(S, H_ROLL), f(S, H_PITCH), f(S, H_YAW), b_ned).reshape(len(ts), n, 3)
+        rpm = f(S, H_RPM)
+        out = np.empty_like(b_body)
+        for i in range(n):
+            out[:, i, :] = self.magnets[i].apply(b_body[:, i, :], rpm.reshape(len(ts), n)[:, i])
+        out = out.reshape(-1, 3)
+        rng = self.rngs["mag"]
+        # slow electrical and vibration noise: first-order Gauss-Markov per axis, continuous over blocks
+        a = np.exp(-1.0 / (cfg["rate_hz"] * cfg["flicker_tau_s"]))
+        e = self.rngs["mag-flicker"].standard_normal((len(ts), n * 3)) * cfg["flicker_nt"] * np.sqrt(1 - a * a)
+        from scipy.signal import lfilter   # here: importing scipy.signal costs 0.7 s at start-up
+
+        fl, self.flicker_state = lfilter([1.0], [1.0, -a], e, axis=0, zi=self.flicker_state)
+        out += fl.reshape(-1, 3)
+        # motor ripple at the shaft frequency, seen through the DAQ's boxcar average
+        f_shaft = np.abs(rpm) / 60.0
+        atten = np.sinc(f_shaft / cfg["rate_hz"])
+        ripple = self._ripple[vi] * atten * np.sin(2 * np.pi * f_shaft * np.repeat(ts, n))
+        out += ripple[:, None] * np.array([0.6, 0.3, 0.74])
+        n_avg = max(1, int(round(cfg["adc_rate_hz"] / cfg["rate_hz"])))
+        out = fluxgate_decimate(out, rng, n_avg=n_avg, noise_nt=cfg["noise_nt"], lsb_nt=cfg["lsb_nt"],
+                                range_nt=cfg["range_nt"]).reshape(len(ts), n, 3)
+        self._add_random_gaps(t_a, t_b)
+        ok = np.ones(len(ts), bool)
+        for g0, g1 in self.gaps:
+            if g1 > t_a and g0 <= t_b:
+                ok &= ~((ts >= g0) & (ts < g1))
+        for i in range(n):
+            # float32 keeps 0.004 nT at 100,000 nT, finer than the decimated LSB (0.012 nT); half the memory
+            o = out[ok, i, :].astype(np.float32)
+            self._emit(i, "mag", {"t": ts[ok], "bx_nT": o[:, 0], "by_nT": o[:, 1], "bz_nT": o[:, 2]})
+
+    def _add_random_gaps(self, t_a, t_b) -> None:
+        rate = self.cfg["magnetometer"]["gap_rate_per_h"]
+        if rate <= 0:
+            return
+        g = self.rngs["gaps"]
+        k = g.poisson(rate * (t_b - t_a) / 3600.0)
+        starts = g.uniform(t_a, t_b, k)
+        new = [(s, s + self.cfg["magnetometer"]["gap_length_s"]) for s in starts]
+        self.gaps += new       # a gap may run on into the next block
+
+    def _ranging(self, T, X, t_a, t_b) -> None:
+        cfg = self.cfg["ranging"]
+        if cfg["mode"] == "off" or not self.beacons:
+            return
+        n, nb = len(self.names), len(self.beacons)
+        interval = cfg["interval_s"]
+        one_way = cfg["mode"] == "one_way"
+        new = []
+        for i in range(n):
+            phase = 0.0 if one_way else i * interval / n      # vehicles take turns interrogating
+            k0 = math.floor((t_a - phase) / interval + 1e-9) + 1
+            k1 = math.floor((t_b - phase) / interval + 1e-9)
+            for k in range(k0, k1 + 1):
+                t0 = k * interval + phase
+                new += [(t0, i, b, t0) for b in range(nb)]
+        if not new and not (len(self.pending) and (self.pending[:, 3] <= t_b).any()):
+            return                          # nothing sent, nothing due: the common case between pings
+        P = X[:, H_N:H_D + 1, :].transpose(0, 2, 1)      # (T, N, 3) positions
+
+        def vehicles_at(t, vi):
+            tc = np.minimum(np.maximum(t, T[0]), T[-1])       # held beyond the last step
+            j = np.minimum(np.maximum(np.searchsorted(T, tc), 1), len(T) - 1)
+            w = ((tc - T[j - 1]) / (T[j] - T[j - 1]))[:, None]
+            return P[j - 1, vi] * (1 - w) + P[j, vi] * w
+
+        def beacons_at(t, bi):
+            out = self._beacon_pos[bi].copy()
+            on_ship = ~self._beacon_fixed[bi]
+            if on_ship.any():
+                sn, se, sh = self.ship.state(t[on_ship])
+                lever = self._beacon_lever[bi[on_ship]]
+                c, s_ = np.cos(sh), np.sin(sh)
+                out[on_ship, 0] = sn + c * lever[:, 0] - s_ * lever[:, 1]
+                out[on_ship, 1] = se + s_ * lever[:, 0] + c * lever[:, 1]
+                out[on_ship, 2] = lever[:, 2]
+            return out
+
+        # rows: t0, vehicle, beacon, and when the reply may have arrived (solve no earlier)
+        new = np.array(new, float).reshape(-1, 4)
+        if len(new):
+            nv, nb_ = new[:, 1].astype(int), new[:, 2].astype(int)
+            d0 = np.linalg.norm(vehicles_at(new[:, 0], nv) - beacons_at(new[:, 0], nb_), axis=1)
+            legs = 1.0 if one_way else 2.0
+            new[:, 3] = new[:, 0] + legs * d0 / self.c_water - 0.05
+        pend = np.vstack([self.pending, new])
+        pend = pend[pend[:, 0] >= T[0]]     # older than the buffer: cannot be solved (should not happen)
+        sel = np.nonzero(pend[:, 3] <= t_b)[0]
+        if not len(sel):
+            self.pending = pend
+            return
+        t0 = pend[sel, 0]
+        vi = pend[sel, 1].astype(int)
+        bi = pend[sel, 2].astype(int)
+
+        def vehicle_at(t):
+            return vehicles_at(t, vi)
+
+        def beacon_at(t):
+            return beacons_at(t, bi)
+
+        p0 = vehicle_at(t0)
+        t2, t3, path = acoustics.solve_replies(t0, p0, beacon_at, vehicle_at, self.c_water,
+                                               cfg["turnaround_s"], one_way)
+        ready = t3 <= t_b
+        pend[sel[~ready], 3] = t3[~ready] - 0.02            # estimate from the last known position
+        done = np.zeros(len(pend), bool)
+        done[sel[ready]] = True
+        # late replies (still in flight) wait for the next block; stale ones are dropped
+        self.pending = pend[~done & (pend[:, 0] > t_b - KEEP_S / 2)]
+        if not ready.any():
+            return
+        dz = np.abs(beacon_at(t2)[:, 2] - p0[:, 2])
+        r = ready
+        t0, vi, bi, t2, t3, path, dz = t0[r], vi[r], bi[r], t2[r], t3[r], path[r], dz[r]
+        sin_el = dz / np.maximum(path, 1e-3)
+        travel = (t3 - t2) if one_way else 0.5 * (t3 - t0 - cfg["turnaround_s"])
+        keep, meas, outl = acoustics.corrupt(path, travel, sin_el, cfg, self.c_assumed, t3, one_way,
+                                             self.rngs["ranges"])
+        ids = self._beacon_ids
+        for i in range(n):
+            m = keep & (vi == i)
+            if not m.any():
+                continue
+            order = np.argsort(t3[m], kind="stable")
+            tt = t3[m][order]
+            beacon = ids[bi[m][order]]
+            self._emit(i, "ranges", {"t": tt, "beacon": beacon, "range_m": meas[m][order],
+                                     "t_ping": t0[m][order]})
+            self.logs[i].setdefault("ranges_truth", []).append(
+                {"t": tt, "beacon": beacon, "true_range_m": path[m][order],
+                 "outlier": outl[m][order].astype(int)})
+
+    def _ship_reports(self, t_a, t_b) -> None:
+        """The ship's GPS/gyro report (ship.csv) and its broadcast to vehicles over the link."""
+        n = len(self.names)
+        if not self.beacons_sent:
+            fixed = [b for b in self.beacons if b.ship_index is None]
+            if fixed:
+                cols = {"beacon": np.array([b.id for b in fixed], dtype=object), "t": np.zeros(len(fixed)),
+                        "north_m": np.array([b.north_m for b in fixed]),
+                        "east_m": np.array([b.east_m for b in fixed]),
+                        "depth_m": np.array([b.depth_m for b in fixed])}
+                for i in range(n):
+                    self._emit(i, "beacons", dict(cols), log=False)
+            self.beacons_sent = True
+        if self.ship is None:
+            return
+        sc = self.cfg["ship"]
+        ts = self._times(sc["report_rate_hz"], t_a, t_b)
+        if not len(ts):
+            return
+        g = self.rngs["ship"]
+        sn, se, sh = self.ship.state(ts)
+        rep = {"t": ts, "north_m": sn + sc["gps_noise_m"] * g.standard_normal(len(ts)),
+               "east_m": se + sc["gps_noise_m"] * g.standard_normal(len(ts)),
+               "heading_deg": np.mod(np.degrees(sh) + sc["heading_noise_deg"] * g.standard_normal(len(ts)), 360.0)}
+        speed = self.ship.speed_mps(ts)
+        rep["speed_mps"] = np.maximum(speed + 0.05 * g.standard_normal(len(ts)), 0.0)
+        true = {"t": ts, "north_m": sn, "east_m": se, "heading_deg": np.mod(np.degrees(sh), 360.0),
+                "speed_mps": speed}
+        self.ship_log.append((rep, true))
+        # broadcast: every `broadcast_s` the ship sends its latest report down the acoustic link
+        every = float(sc["broadcast_s"])
+        ship_beacons = [b for b in self.beacons if b.ship_index is not None and "beacons" in self.deliver]
+        sends = np.nonzero(np.floor(ts / every + 1e-9) * every >= ts - 1e-9)[0]
+        if not len(sends):
+            return
+        T, X = self._arrays()
+        at = self._interp(T, X, ts[sends], (H_N, H_E, H_D))
+        for m, k in enumerate(sends):
+            row = {c: float(v[k]) for c, v in rep.items()}
+            where = [transponder_from_report(row, self.ship.transponders[b.ship_index]) for b in ship_beacons]
+            p_ship = (sn[k], se[k], 0.0)
+            for i, name in enumerate(self.names):
+                when = self.link.deliver(24, "ship", name, float(ts[k]), p_ship, at[m, H_N:H_D + 1, i])
+                if when is None:
+                    continue
+                if when >= self.lost_at[i]:
+                    continue
+                # the report reaches the agent when the link delivers it, not when it was made
+                ship_row = {"t": [float(ts[k])], "north_m": [row["north_m"]], "east_m": [row["east_m"]],
+                            "heading_deg": [row["heading_deg"]], "speed_mps": [row["speed_mps"]],
+                            "t_received": [when]}
+                if "ship" in self.deliver:
+                    self.delayed[i].append((when, "ship", ship_row))
+                for b, pos in zip(ship_beacons, where):
+                    self.delayed[i].append((when, "beacons", {"beacon": [b.id], "t": [float(ts[k])],
+                                                              "north_m": [pos[0]], "east_m": [pos[1]],
+                                                              "depth_m": [pos[2]], "t_received": [when]}))
+
+    # ---- output -------------------------------------------------------------------------
+    def stream(self, name: str, stream: str) -> dict[str, np.ndarray]:
+        """A logged stream of one vehicle so far, columns concatenated ("truth" for truth)."""
+        self.flush()
+        key = "truth_full" if stream == "truth" else stream
+        parts = self.logs[self.names.index(name)].get(key, [])
+        if not parts:
+            return {}
+        return {c: np.concatenate([np.asarray(p[c]) for p in parts]) for c in parts[0]}
+
+    def ship_table(self, *, true: bool = False) -> dict[str, np.ndarray]:
+        self.flush()
+        if not self.ship_log:
+            return {}
+        k = 1 if true else 0
+        return {c: np.concatenate([np.asarray(p[k][c]) for p in self.ship_log]) for c in self.ship_log[0][k]}
+
+    def beacon_table(self) -> dict[str, np.ndarray]:
+        """beacons.csv: fixed transponders one row each; ship transponders along the *reported* track."""
+        ids, ts, ns, es, ds = [], [], [], [], []
+        rep = self.ship_table()
+        for b in self.beacons:
+            if b.ship_index is None:
+                ids.append([b.id]); ts.append([0.0]); ns.append([b.north_m]); es.append([b.east_m]); ds.append([b.depth_m])
+            elif rep:
+                tp = self.ship.transponders[b.ship_index]
+                pos = transponder_from_report(rep, tp)
+                ids.append([b.id] * len(rep["t"])); ts.append(rep["t"]); ns.append(pos[0]); es.append(pos[1]); ds.append(pos[2])
+        if not ids:
+            return {}
+        return {"beacon": np.array(sum((list(i) for i in ids), []), dtype=object), "t": np.concatenate(ts),
+                "north_m": np.concatenate(ns), "east_m": np.concatenate(es), "depth_m": np.concatenate(ds)}
+
+    def vehicle_log(self, name: str) -> VehicleLog:
+        streams = {}
+        for s in ("compass", "attitude", "depth", "speed", "imu", "ranges", "mag", "gps", "truth"):
+            tab = self.stream(name, s)
+            if tab:
+                streams[s] = tab
+        beacons = self.beacon_table()
+        if beacons:
+            streams["beacons"] = beacons
+        rt = self.stream(name, "ranges_truth")
+        if rt:
+            streams["ranges_truth"] = rt
+        meta = {"source": "sim_stub", "seed": self.seed, "vehicle_model": self.vehicle_params["vehicle"]["name"],
+                "ranging_mode": self.cfg["ranging"]["mode"], "ranges_t": "reception time; t_ping is the interrogation"}
+        return VehicleLog(vehicle=name, epoch=self.epoch, origin=self.origin, streams=streams,
+                          sound_speed_mps=self.c_assumed, declination_deg=round(self.declination_deg, 3),
+                          meta_extra=meta)
+
+    def write_run(self, run_dir: str | Path) -> None:
+        """ship.csv (as recorded) + ship_truth.csv + vehicles/<name>/ (with truth.csv).
+
+        Writes into run_dir as it is: a caller that must not leave half a run behind passes
+        the staging directory of `fleetplan.outdir.staged_output`.
+        """
+        self.flush()
+        run_dir = Path(run_dir)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        if self.ship_log:
+            write_csv(run_dir / "ship.csv", self.ship_table())
+            write_csv(run_dir / "ship_truth.csv", self.ship_table(true=True))
+        for name in self.names:
+            write_vlog(run_dir / "vehicles" / name, self.vehicle_log(name))
+
+
+def transponder_from_report(rep: dict, tp: dict) -> np.ndarray:
+    """(3, ...) NED of a ship transponder from a reported ship pose (reference point, heading)."""
+    h = np.radians(np.asarray(rep["heading_deg"], float))
+    x, y, z = float(tp["x"]), float(tp["y"]), float(tp.get("z", 2.0))
+    n = np.asarray(rep["north_m"], float) + np.cos(h) * x - np.sin(h) * y
+    e = np.asarray(rep["east_m"], float) + np.sin(h) * x + np.cos(h) * y
+    return np.array([n, e, np.full_like(n, z)])
