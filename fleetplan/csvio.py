@@ -83,24 +83,37 @@ def format_cell(value: object) -> str:
 
 def write_csv(path: str | Path, columns: Mapping[str, Sequence], *, comment: str | None = None,
               float_format: str = "%.6f") -> None:
-    """Write equal-length columns; floats with `float_format` (enough for mm and µs)."""
+    """Write equal-length columns; floats with `float_format` (enough for mm and µs).
+
+    One %-format over many rows at a time: logs run to millions of rows, and per-cell
+    formatting in Python was the slowest part of writing a run.
+    """
     path = Path(path)
     names = list(columns)
     n = len(next(iter(columns.values()))) if names else 0
-    formatted = []
+    fmts, arrays = [], []
     for name in names:
-        col = columns[name]
-        if len(col) != n:
-            raise ValueError(f"column {name} has {len(col)} rows, expected {n}")
-        arr = np.asarray(col)
+        arr = np.asarray(columns[name])
+        if len(arr) != n:
+            raise ValueError(f"column {name} has {len(arr)} rows, expected {n}")
         if arr.dtype.kind == "f":
-            formatted.append([float_format % v for v in arr])
+            fmts.append(float_format)
+            arrays.append(arr.astype(float))
         else:
-            formatted.append([str(v) for v in col])
+            fmts.append("%s")
+            arrays.append(np.array([str(v) for v in columns[name]], dtype=object))
+    table = np.empty((n, len(names)), dtype=object)
+    for j, arr in enumerate(arrays):
+        table[:, j] = arr
+    flat = table.ravel().tolist()
+    row = ",".join(fmts) + "\n"
+    chunk = 50_000
     with open(path, "w", newline="") as fh:
         if comment:
             for line in comment.splitlines():
                 fh.write(f"# {line}\n")
         fh.write(",".join(names) + "\n")
-        for row in zip(*formatted):
-            fh.write(",".join(row) + "\n")
+        width = len(names)
+        for start in range(0, n, chunk):
+            k = min(chunk, n - start)
+            fh.write((row * k) % tuple(flat[start * width:(start + k) * width]))
