@@ -98,7 +98,7 @@ def test_area_the_passes_do_not_fit_in_is_refused(capsys, tmp_path):
 
 
 def test_demo_plans_the_bundled_mission_and_says_where_the_files_are(run_cli, tmp_path):
-    proc = run_cli("demo", "--no-optimise", timeout=120)     # default ./fleetplan-demo/plan
+    proc = run_cli("demo", "--no-optimise", "--steps", "plan", timeout=120)  # default ./fleetplan-demo/plan; the dry run has its own tests
     assert proc.returncode == 0, proc.stderr
     out = tmp_path / "fleetplan-demo" / "plan"
     assert (out / "plan.json").exists() and (out / "plan.png").exists()

@@ -1,0 +1,159 @@
+"""Dry-run benchmark (issue 6 targets), printed beside the paper's figures.
+
+    python tests/bench/bench_dryrun.py [--seeds N] [--quick]
+
+1. The paper's Bayview navigation course (missions/bayview, one vehicle, three laps, four
+   fixed transponders) flown closed loop by the agent, ranges every 30 s and every 2 s:
+   on-board nav mean horizontal error (target <= 1.0 m / <= 0.5 m; paper 1.84 m at 30 s) and
+   the true track's mean distance from the waypoint path (paper 1.95 m).
+2. The bundled 7-vehicle mission (missions/bundled, planned with `fleetplan plan`): coverage
+   (target >= 95 %), cross-track on measure legs (mean <= 0.5 m, 95 % within 1 m), depth within
+   +-1 m on measure legs, nav error (ranges every 2 s, and every 30 s), and speed: simulated
+   over wall seconds and over CPU seconds (target >= 200x on 2 cores). The machine is shared:
+   the CPU-time ratio is the one to compare across runs.
+Median and worst over seeds. Writes tests/bench/results/dryrun.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+
+from fleetplan.dryrun import dry_run, fly_course  # noqa: E402
+from fleetplan.nav.course import load_course  # noqa: E402
+from fleetplan.plan import read_plan  # noqa: E402
+from fleetplan.run_summary import summarise  # noqa: E402
+
+PAPER = {"onboard_nav_mean_m_30s": 1.84, "post_nav_mean_m_2s": 0.74, "track_from_path_mean_m": 1.95,
+         "controller_track_from_path_mean_m": 1.51}
+TARGETS = {"nav_30s_m": 1.0, "nav_2s_m": 0.5, "cross_track_mean_m": 0.5, "cross_track_within_1m": 0.95,
+           "depth_m": 1.0, "coverage": 0.95, "x_real_time": 200.0}
+
+
+def agg(values) -> dict:
+    v = np.asarray([x for x in values if x is not None], float)
+    if not len(v):
+        return {"median": None, "worst": None, "per_seed": []}
+    return {"median": round(float(np.median(v)), 4), "worst": round(float(v.max()), 4),
+            "best": round(float(v.min()), 4), "per_seed": [round(float(x), 4) for x in v]}
+
+
+def bayview(seeds: int, laps: int) -> dict:
+    course = load_course(ROOT / "missions" / "bayview" / "course.toml")
+    out = {}
+    for interval in course.range_intervals_s:
+        nav, cross, rt = [], [], []
+        for seed in range(seeds):
+            c0 = time.process_time()
+            r = fly_course(course, interval_s=interval, seed=seed, laps=laps)
+            cpu = time.process_time() - c0
+            s = summarise(r)
+            v = s["vehicles"]["auv1"]
+            nav.append(v["nav_error_m"]["mean"])
+            cross.append(v["cross_track_m"]["mean"])
+            rt.append(r.sim_s / max(cpu, 1e-9))
+        target = TARGETS["nav_30s_m"] if interval >= 10 else TARGETS["nav_2s_m"]
+        out[f"ranges_every_{interval:g}s"] = {
+            "onboard_nav_mean_error_m": agg(nav), "target_m": target,
+            "paper_m": PAPER["onboard_nav_mean_m_30s"] if interval >= 10 else None,
+            "true_track_from_path_mean_m": agg(cross), "paper_track_from_path_m": PAPER["track_from_path_mean_m"],
+            "x_real_time_cpu": round(float(np.median(rt)), 1),
+            "met": bool(max(nav) <= target)}
+    return out
+
+
+def bundled_plan(workdir: Path) -> Path:
+    plan_dir = workdir / "plan"
+    if not (plan_dir / "plan.json").exists():
+        subprocess.run([sys.executable, "-m", "fleetplan", "plan", str(ROOT / "missions/bundled/ship_track.csv"),
+                        "--survey", str(ROOT / "missions/bundled/survey.toml"), "--out", str(plan_dir)],
+                       check=True, capture_output=True, timeout=600)
+    return plan_dir
+
+
+def bundled(seeds: int, workdir: Path, intervals=(2.0, 30.0)) -> dict:
+    from sim_stub.config import load_sim_config
+    plan = read_plan(bundled_plan(workdir))
+    out = {}
+    for interval in intervals:
+        rows = []
+        for seed in range(seeds if interval == intervals[0] else max(1, seeds // 2)):
+            cfg = load_sim_config(None, {"ranging": {"interval_s": interval}})
+            c0 = time.process_time()
+            r = dry_run(plan, seed=seed, sim_config=cfg)
+            cpu = time.process_time() - c0
+            s = summarise(r)
+            rows.append({"coverage": s["coverage"], "nav": s["nav_error_m"]["mean"],
+                         "nav_p95": s["nav_error_m"]["p95"], "cross": s["cross_track_m"]["mean"],
+                         "cross_p95": s["cross_track_m"]["p95"], "within_1m": s["cross_track_within_1m"],
+                         "depth_max": s["depth_error_m"]["max"], "x_wall": s["x_real_time"],
+                         "x_cpu": r.sim_s / max(cpu, 1e-9), "complete": s["missions_complete"],
+                         "profile": s["profile_s"], "sim_s": s["sim_s"], "wall_s": s["wall_s"], "cpu_s": cpu})
+        col = lambda k: [row[k] for row in rows]   # noqa: E731
+        out[f"ranges_every_{interval:g}s"] = {
+            "coverage": agg(col("coverage")), "nav_error_mean_m": agg(col("nav")),
+            "nav_error_p95_m": agg(col("nav_p95")), "cross_track_mean_m": agg(col("cross")),
+            "cross_track_p95_m": agg(col("cross_p95")), "cross_track_within_1m": agg(col("within_1m")),
+            "depth_error_max_m": agg(col("depth_max")), "x_real_time_wall": agg(col("x_wall")),
+            "x_real_time_cpu": agg(col("x_cpu")), "missions_complete": col("complete"),
+            "sim_s": col("sim_s"), "wall_s": col("wall_s"), "cpu_s": col("cpu_s"), "profile_s": col("profile")}
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--laps", type=int, default=3)
+    ap.add_argument("--quick", action="store_true", help="one seed, bundled at 2 s ranging only")
+    ap.add_argument("--workdir", type=Path, default=None)
+    args = ap.parse_args(argv)
+    seeds = 1 if args.quick else args.seeds
+    work = args.workdir or Path(tempfile.mkdtemp(prefix="bench_dryrun."))
+    res = {"benchmark": "dryrun", "cpu_count": os.cpu_count(), "load_average_1min_at_start": os.getloadavg()[0],
+           "paper": PAPER, "targets": TARGETS, "seeds": seeds}
+    res["bayview"] = bayview(seeds, args.laps)
+    for k, v in res["bayview"].items():
+        print(f"Bayview, {k}: on-board nav mean error median {v['onboard_nav_mean_error_m']['median']} m, "
+              f"worst {v['onboard_nav_mean_error_m']['worst']} m (target {v['target_m']} m; paper {v['paper_m']}); "
+              f"true track from path mean {v['true_track_from_path_mean_m']['median']} m (paper 1.95 m)")
+    res["bundled"] = bundled(seeds, work, (2.0,) if args.quick else (2.0, 30.0))
+    for k, v in res["bundled"].items():
+        print(f"bundled, {k}: coverage median {v['coverage']['median']} (worst {v['coverage']['best']}); "
+              f"nav mean {v['nav_error_mean_m']['median']} m (worst {v['nav_error_mean_m']['worst']}); "
+              f"cross-track mean {v['cross_track_mean_m']['median']} m (worst {v['cross_track_mean_m']['worst']}), "
+              f"within 1 m {v['cross_track_within_1m']['median']}; depth error max {v['depth_error_max_m']['worst']} m; "
+              f"speed {v['x_real_time_cpu']['median']}x real time per CPU second "
+              f"({v['x_real_time_wall']['median']}x wall)")
+    b2 = res["bundled"]["ranges_every_2s"]
+    res["met"] = {
+        "bayview_nav_30s": res["bayview"].get("ranges_every_30s", {}).get("met"),
+        "bayview_nav_2s": res["bayview"].get("ranges_every_2s", {}).get("met"),
+        "bundled_nav_2s": b2["nav_error_mean_m"]["worst"] <= TARGETS["nav_2s_m"],
+        "bundled_nav_30s": (res["bundled"].get("ranges_every_30s", {}).get("nav_error_mean_m", {})
+                            .get("worst", 1e9) or 1e9) <= TARGETS["nav_30s_m"],
+        "cross_track_mean": b2["cross_track_mean_m"]["worst"] <= TARGETS["cross_track_mean_m"],
+        "cross_track_within_1m": b2["cross_track_within_1m"]["best"] >= TARGETS["cross_track_within_1m"],
+        "depth": b2["depth_error_max_m"]["worst"] <= TARGETS["depth_m"],
+        "coverage": b2["coverage"]["best"] >= TARGETS["coverage"],
+        "speed": b2["x_real_time_cpu"]["median"] >= TARGETS["x_real_time"]}
+    print("met:", res["met"])
+    out = ROOT / "tests" / "bench" / "results" / "dryrun.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(res, indent=1) + "\n")
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
