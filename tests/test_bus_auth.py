@@ -85,3 +85,24 @@ def test_nav_message_validates_and_malformed_one_does_not():
         messages.validate({**ok, "north": "far"})
     with pytest.raises(messages.BadMessage, match="unknown schema"):
         messages.validate({"schema": "x/1"})
+
+
+def test_out_of_order_messages_within_the_window_are_accepted_once():
+    signer = Signer(KEY, "alpha", "auv1")
+    first = signer.sign(messages.nav("auv1", 1.0, 0, 0, 1, 0, 1.0, "SURVEYING"), t=1.0)
+    second = signer.sign(messages.nav("auv1", 1.1, 0, 0, 1, 0, 1.0, "SURVEYING"), t=1.1)
+    v = Verifier(KEY, "alpha")
+    v.verify(second, now=1.2)
+    v.verify(first, now=1.2)          # delivered late by another subscription's thread
+    with pytest.raises(Rejected, match="replayed"):
+        v.verify(first, now=1.3)
+
+
+def test_message_older_than_the_replay_window_is_rejected():
+    signer = Signer(KEY, "alpha", "auv1")
+    old = signer.sign(messages.command("HOLD"), t=0.0)
+    v = Verifier(KEY, "alpha", window=4)
+    for _ in range(5):
+        v.verify(signer.sign(messages.command("HOLD"), t=0.0), now=0.0)
+    with pytest.raises(Rejected, match="replayed"):
+        v.verify(old, now=0.0)

@@ -13,6 +13,7 @@ import hmac
 import json
 import os
 import secrets
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -77,12 +78,20 @@ class Signer:
 
 @dataclass
 class Verifier:
-    """Checks MAC, fleet, freshness (|t_msg - now| <= max_age_s) and replay (seq increasing per sender)."""
+    """Checks MAC, fleet, freshness (|t_msg - now| <= max_age_s) and replay.
+
+    Replay uses a sliding window per sender (as IPsec does): Zenoh may run two subscriptions'
+    callbacks on different threads, so one sender's messages can arrive slightly out of signing
+    order; a sequence number is accepted once, if it is within `window` of the highest seen.
+    """
 
     key: bytes
     fleet: str
     max_age_s: float = 30.0
+    window: int = 1024
     last_seq: dict[str, int] = field(default_factory=dict)
+    _seen: dict[str, set[int]] = field(default_factory=dict, repr=False)
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
     def verify(self, payload: bytes, now: float, *, senders: set[str] | None = None) -> dict:
         try:
@@ -111,8 +120,16 @@ class Verifier:
             raise Rejected(f"sender '{sender}' not allowed here")
         if abs(float(t) - now) > self.max_age_s:
             raise Rejected(f"stale ({float(t) - now:+.1f} s)")
-        if seq <= self.last_seq.get(sender, 0):
-            raise Rejected(f"replayed (seq {seq} from {sender})")
-        self.last_seq[sender] = seq
+        with self._lock:
+            top = self.last_seq.get(sender, 0)
+            seen = self._seen.setdefault(sender, set())
+            if seq <= top - self.window or seq in seen or seq <= 0:
+                raise Rejected(f"replayed (seq {seq} from {sender})")
+            seen.add(seq)
+            if seq > top:
+                self.last_seq[sender] = seq
+                floor = seq - self.window
+                if len(seen) > 2 * self.window:
+                    seen.difference_update([s for s in seen if s <= floor])
         msg["auth"] = dict(auth, mac=mac)
         return msg
