@@ -7,6 +7,7 @@ value, and measure the ambient field where it matters (CONTRACTS.md: `b_anomaly_
 from __future__ import annotations
 
 from datetime import datetime
+from functools import lru_cache
 
 import numpy as np
 import ppigrf
@@ -18,6 +19,7 @@ def earth_field_ned(lat_deg: float, lon_deg: float, when: datetime, alt_m: float
     return np.array([float(np.ravel(bn)[0]), float(np.ravel(be)[0]), -float(np.ravel(bu)[0])])
 
 
+@lru_cache(maxsize=64)  # evaluating IGRF costs ~30 ms; a mission asks for one site many times
 def declination_deg(lat_deg: float, lon_deg: float, when: datetime) -> float:
     """Magnetic declination, degrees east of true north (true = magnetic + declination)."""
     n, e, _ = earth_field_ned(lat_deg, lon_deg, when)

@@ -39,6 +39,21 @@ def fleet_cmd(fleet: str) -> str:
     return f"{PREFIX}/{check_name('fleet', fleet)}/cmd"
 
 
+def sim(fleet: str, name: str, topic: str) -> str:
+    """Dry runs only: the simulator's lockstep link to a vehicle's agent (`step`, `config`, `finish`)."""
+    return f"{PREFIX}/{check_name('fleet', fleet)}/sim/{check_name('vehicle', name)}/{topic}"
+
+
+def sim_clock(fleet: str) -> str:
+    """Dry runs only: the simulated time, published by the simulator."""
+    return f"{PREFIX}/{check_name('fleet', fleet)}/sim/clock"
+
+
+def dispatcher(fleet: str, topic: str) -> str:
+    """The dispatcher's own keys: `status` (queryable), `tick` (the simulator's lockstep in dry runs)."""
+    return f"{PREFIX}/{check_name('fleet', fleet)}/dispatcher/{topic}"
+
+
 def name_from_key(key: str) -> str | None:
     """The vehicle name in `fleetplan/<fleet>/vehicle/<name>/...` or `.../alive/<name>`."""
     parts = str(key).split("/")

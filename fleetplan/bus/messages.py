@@ -24,6 +24,15 @@ SCHEMAS: dict[str, dict[str, str]] = {
     "fleetplan.status/1": {"name": STR, "t": NUM, "state": STR, "leg": OPT_STR, "pass": OPT_INT,
                            "lane": OPT_INT, "rejected_messages": INT},
     "fleetplan.shipnav/1": {"t": NUM, "north": NUM, "east": NUM, "heading_deg": NUM, "speed": NUM},
+    # dry runs (fleetplan.fleet): the simulator's lockstep with each agent, one request per tick
+    # carrying every reading and message that reached the vehicle, answered with its actuators
+    "fleetplan.step/1": {"vehicle": STR, "t": NUM, "readings": LIST, "inbox": LIST},
+    "fleetplan.steps/1": {"t": NUM, "steps": DICT},      # one tick's step/1 for every vehicle at once
+    "fleetplan.act/1": {"vehicle": STR, "t": NUM, "rpm": NUM, "rudder_rad": NUM, "elevator_rad": NUM,
+                        "done": BOOL},
+    "fleetplan.clock/1": {"t": NUM},
+    # the dispatcher's account of the fleet (status queryable, status log lines)
+    "fleetplan.fleet/1": {"t": NUM, "vehicles": DICT, "lost": LIST, "retimed": LIST},
 }
 COMMANDS = ("DEPLOY", "HOLD", "RESUME", "ABORT", "RETURN", "UPDATE")
 

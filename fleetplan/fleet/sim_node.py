@@ -1,0 +1,419 @@
+"""The world as a Zenoh process (`fleetplan sim`): it owns the simulated clock.
+
+    node = SimNode(plan, "alpha", listen=["tcp/127.0.0.1:7447"], seed=0, faults=[...], out=stage)
+    summary = node.run()
+
+Its session is a router listening on the endpoint named (the one listener of a dry run: agents
+and dispatcher connect to it, and so can an operator's console). Lockstep, so results do not
+depend on machine load: each tick the world steps, then one query (`fleetplan/<fleet>/sim/*/step`,
+`fleetplan.steps/1`) reaches every live agent with, for each vehicle, all its readings of the
+tick and the messages that reached it (`fleetplan.step/1`); each agent answers for itself with
+its actuators (`fleetplan.act/1`) and the world waits for every answer before the next tick. Every
+`sync_s` of sim time the dispatcher gets the same (`fleetplan/<fleet>/dispatcher/tick`, with the
+ship's reports) and answers with the commands it sent, which enter the link at that sim time.
+
+The simulator is the ship's modem: commands published to a vehicle or the fleet are carried to
+each vehicle through sim_stub's acoustic link model (TDMA slots, bytes per slot, loss with range,
+sound-speed delay; the radio when both ends are at the surface), the compact frame when the
+vehicle is submerged. Vehicles' reports to each other cross the same link. Faults: `lose` ends
+the agent (the world stops the vehicle), `mute` cuts its link, `ship-late` is the ship's lateness.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import threading
+import time
+from dataclasses import replace
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import zenoh
+
+from fleetplan.bus import keys, messages
+from fleetplan.bus.session import open_session
+from fleetplan.fleet.faults import Fault, lose_time, muted, sim_overrides
+from fleetplan.fleet.wire import dumps, payload_bytes
+from fleetplan.vehicle_io import Actuators
+
+REPORT_BYTES = 32
+END_MARGIN_S = 300.0
+STEP_TIMEOUT_S = 20.0
+
+
+def _tick_s(world) -> float:
+    """The in-process dry run's tick (the agents' controller period, at least one dynamics step)."""
+    from fleetplan.agent.agent import AgentConfig
+    try:
+        from fleetplan.dryrun import _tick
+        return float(_tick(world, AgentConfig.for_vehicle(world.vehicle_params)))
+    except ImportError:
+        return float(world.dt)
+
+
+class AgentRecord:
+    """An agent's logs as its process returned them (what `write_run` reads of an agent)."""
+
+    def __init__(self, doc: dict) -> None:
+        from fleetplan.agent.agent import HELM_LOG_COLUMNS, NAV_LOG_COLUMNS
+
+        self.name = doc.get("name")
+        nav, helm = doc.get("nav") or {}, doc.get("helm") or {}
+        self._nav = {c: np.asarray(nav.get(c, []), float) for c in NAV_LOG_COLUMNS}
+        self._helm = {c: np.asarray(helm.get(c, []), float) for c in HELM_LOG_COLUMNS}
+        self.events = [(float(t), str(e)) for t, e in doc.get("events", [])]
+        self.filter = SimpleNamespace(stats=doc.get("filter", {}))
+        self.done = bool(doc.get("done"))
+        self.tally = doc.get("tally", {})
+        self.retimed = doc.get("retimed", [])
+        self.mission = doc.get("mission") or ""
+        self.profile = doc.get("profile", {})
+
+    def nav_table(self):
+        return self._nav
+
+    def helm_table(self):
+        return self._helm
+
+
+class SimNode:
+    def __init__(self, plan, fleet: str, *, listen: list[str], seed: int = 0, faults: list[Fault] = (),
+                 sim_config=None, config_file=None, out: Path | None = None, sync_s: float = 1.0,
+                 tick_s: float | None = None, t_stop: float | None = None, log=None, picture: bool = False,
+                 progress=None) -> None:
+        from fleetplan.dryrun import sim_config_for
+        from sim_stub.config import load_sim_config
+        from sim_stub.world import World
+
+        self.plan, self.fleet, self.seed = plan, fleet, seed
+        self.faults = list(faults)
+        self.names = [v.name for v in plan.vehicles]
+        cfg = load_sim_config(sim_config, sim_overrides(self.faults))
+        self.world = World.from_plan(plan, sim_config_for(plan, cfg), seed)
+        self.drivers = self.world.drivers()
+        self.tick_s = tick_s or _tick_s(self.world)
+        t_last = max((v.waypoints[-1].t for v in plan.vehicles if v.waypoints), default=self.world.t)
+        self.t_stop = t_last + END_MARGIN_S if t_stop is None else t_stop
+        self.sync_s = sync_s
+        self.out = Path(out) if out else None
+        self.log = log or (lambda text: None)
+        self.picture = picture
+        self.progress = progress
+        self.alive: set[str] = set()
+        self.lost: dict[str, float] = {}
+        self.cmd_queue: list[tuple[str, bytes]] = []
+        self.relayed: set[str] = set()
+        self.inbox: list[tuple[float, str, dict]] = []
+        self.messages = {"sent": 0, "delivered": 0, "lost": 0, "commands_relayed": 0, "command_bytes": []}
+        self.lock = threading.Lock()
+        self.dispatch_report: dict = {}
+        self.session = s = open_session(mode="router", listen=listen, config_file=config_file)
+        self.clock_pub = s.declare_publisher(keys.sim_clock(fleet))
+        self._step_all = f"{keys.PREFIX}/{fleet}/sim/*/step"
+        self.ship_pub = s.declare_publisher(keys.ship_nav(fleet))
+        self._decl = [s.declare_queryable(keys.sim(fleet, n, "config"), self._on_config) for n in self.names]
+        self._decl += [s.declare_subscriber(keys.fleet_cmd(fleet), self._on_cmd),
+                       s.declare_subscriber(keys.all_vehicles(fleet, "cmd"), self._on_cmd),
+                       s.liveliness().declare_subscriber(keys.alive(fleet), self._on_alive, history=True)]
+
+    # -- callbacks ------------------------------------------------------------------------
+    def _on_config(self, query) -> None:
+        doc = {"vehicle_params": self.world.vehicle_params, "sound_speed_mps": float(self.world.c_assumed)}
+        query.reply(query.key_expr, json.dumps(doc, default=float).encode())
+
+    def _on_cmd(self, sample) -> None:
+        with self.lock:
+            self.cmd_queue.append((str(sample.key_expr), payload_bytes(sample)))
+
+    def _on_alive(self, sample) -> None:
+        name = keys.name_from_key(str(sample.key_expr))
+        with self.lock:
+            if "DELETE" in str(sample.kind):
+                self.alive.discard(name)
+            else:
+                self.alive.add(name)
+
+    # -- the modem --------------------------------------------------------------------------
+    def _relay(self, key: str, payload: bytes, now: float) -> None:
+        """A command carried to its vehicles through the link model (unverified: the modem only carries)."""
+        digest = hashlib.sha256(payload).hexdigest()
+        if digest in self.relayed:
+            return
+        self.relayed.add(digest)
+        name = keys.name_from_key(key)
+        dsts = self.names if name is None else [name] if name in self.names else []
+        acoustic = None
+        try:
+            doc = json.loads(payload)
+            if isinstance(doc, dict) and isinstance(doc.get("acoustic"), str):
+                acoustic = bytes.fromhex(doc["acoustic"])
+        except (ValueError, UnicodeDecodeError):
+            pass
+        link = self.world.link
+        for dst in dsts:
+            if dst in self.lost or muted(self.faults, dst, now):
+                continue
+            submerged = self.world.position(dst, now)[2] >= 0.5
+            if submerged and acoustic is not None:
+                size, item = len(acoustic), {"kind": "cmd", "compact": acoustic.hex(), "key": key}
+            else:
+                size, item = len(payload), {"kind": "cmd", "payload": payload.decode("utf-8", "replace"),
+                                            "key": key}
+            self.messages["command_bytes"].append(size)
+            when = link.send(size, "ship", dst, now)
+            self.messages["commands_relayed"] += 1
+            if when is None:
+                self.messages["lost"] += 1
+                continue
+            self.inbox.append((when, dst, item))
+
+    # -- the dispatcher's lockstep ------------------------------------------------------------
+    def _sync(self, now: float, ship_rows: list[dict], *, end: bool = False, timeout: float = STEP_TIMEOUT_S):
+        req = {"schema": "fleetplan.clock/1", "t": now, "ship": ship_rows, "end": end,
+               "lost": sorted(self.lost)}
+        got = None
+        for reply in self.session.get(keys.dispatcher(self.fleet, "tick"), payload=dumps(req), timeout=timeout):
+            if reply.ok is not None:
+                try:
+                    got = json.loads(reply.ok.payload.to_bytes())
+                except ValueError:
+                    got = None
+        if got is None:
+            return None
+        for c in got.get("commands", []):
+            self._relay(str(c["key"]), str(c["payload"]).encode(), now)
+        with self.lock:
+            queued, self.cmd_queue = self.cmd_queue, []
+        for key, payload in queued:         # anyone else's (an operator's, a rogue's)
+            self._relay(key, payload, now)
+        return got
+
+    def _await_loss_seen(self, names: set[str], now: float, timeout_s: float = 3.0) -> None:
+        """Hold the clock while the dispatcher learns of a loss: liveliness works in wall time
+        (a token goes some milliseconds after its session), and sim time must not run on
+        meanwhile, or the detection delay would depend on how fast the machine is."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            got = self._sync(now, [], timeout=2.0)
+            if got is not None and set(names) <= set(got.get("lost", [])):
+                return
+            time.sleep(0.005)
+        self.log(f"sim: the dispatcher did not report {', '.join(sorted(names))} lost within {timeout_s:g} s")
+
+    def _ship_rows(self, t_a: float, t_b: float) -> list[dict]:
+        """The ship's GPS reports in (t_a, t_b], as it publishes them on ship/nav."""
+        rows = []
+        for rep, _true in self.world.ship_log[-3:]:
+            ts = np.asarray(rep["t"])
+            for k in np.nonzero((ts > t_a) & (ts <= t_b))[0]:
+                rows.append({"schema": "fleetplan.shipnav/1", "t": float(ts[k]),
+                             "north": float(rep["north_m"][k]), "east": float(rep["east_m"][k]),
+                             "heading_deg": float(rep["heading_deg"][k]), "speed": float(rep["speed_mps"][k])})
+        return rows
+
+    def wait_ready(self, timeout_s: float = 60.0) -> None:
+        """Every vehicle's agent alive and the dispatcher's missions acknowledged (then DEPLOY)."""
+        deadline = time.monotonic() + timeout_s
+        t0 = self.world.t
+        while time.monotonic() < deadline:
+            self.clock_pub.put(dumps({"schema": "fleetplan.clock/1", "t": t0}))
+            with self.lock:
+                everyone = self.alive >= set(self.names)
+            if everyone:
+                got = self._sync(t0, [], timeout=2.0)
+                if got and got.get("ready"):
+                    self.log(f"sim: fleet ready at t = {t0:.1f} s; deploying")
+                    return
+            time.sleep(0.1)
+        with self.lock:
+            missing = sorted(set(self.names) - self.alive)
+        raise TimeoutError(f"the fleet was not ready within {timeout_s:g} s"
+                           + (f" (no agent for {', '.join(missing)})" if missing else " (no dispatcher go)"))
+
+    # -- the run ----------------------------------------------------------------------------
+    def run(self, ready_timeout_s: float = 60.0) -> dict:
+        from fleetplan.dryrun import DryRunResult
+
+        world, link = self.world, self.world.link
+        self.wait_ready(ready_timeout_s)
+        t_start = world.t
+        frame = link.cfg["slot_s"] * len(link.nodes)
+        next_report = {n: link.slot_start(n, world.t) for n in self.names}
+        next_sync = world.t + self.sync_s
+        last_ship_t = world.t
+        lose_at = {n: lose_time(self.faults, n) for n in self.names}
+        records: dict[str, AgentRecord] = {}
+        active = list(self.names)
+        done = {n: False for n in self.names}
+        wall0 = time.perf_counter()
+        cpu0 = time.process_time()
+        prof = {"world_s": 0.0, "lockstep_s": 0.0, "ticks": 0}
+        while world.t < self.t_stop - 1e-9 and active:
+            a = time.perf_counter()
+            world.step(self.tick_s)
+            now = world.t
+            prof["world_s"] += time.perf_counter() - a
+            dying = set()
+            for n in active:
+                if lose_at[n] is not None and now >= lose_at[n]:
+                    world.lose(n, lose_at[n])
+                    dying.add(n)
+            if now >= next_sync - 1e-9:
+                rows = self._ship_rows(last_ship_t, now)
+                last_ship_t = now
+                for r in rows:
+                    self.ship_pub.put(dumps(r))
+                self.clock_pub.put(dumps({"schema": "fleetplan.clock/1", "t": now}))
+                self._sync(now, rows)
+                next_sync += self.sync_s
+            due: dict[str, list] = {n: [] for n in active}
+            if self.inbox:
+                keep = []
+                for item in self.inbox:
+                    if item[0] <= now and item[1] in due:
+                        due[item[1]].append(item[2])
+                        if item[2]["kind"] == "reading":
+                            self.messages["delivered"] += 1
+                    elif item[0] > now:
+                        keep.append(item)
+                self.inbox = keep
+            want = {}
+            for n in active:
+                want[n] = now >= next_report[n]
+                if want[n]:
+                    next_report[n] = link.slot_start(n, now + 0.5 * frame)
+            b = time.perf_counter()
+            steps = {}
+            for n in active:
+                readings = [[r.stream, r.row] for r in self.drivers[n].read()]
+                steps[n] = {"schema": "fleetplan.step/1", "vehicle": n, "t": now, "readings": readings,
+                            "inbox": due[n], "want_report": want[n], "link": not muted(self.faults, n, now),
+                            "die": n in dying}
+            # one query reaches every agent (each answers for itself): one fan-out per tick
+            batch = {"schema": "fleetplan.steps/1", "t": now, "steps": steps}
+            replies = {}
+            for reply in self.session.get(self._step_all,
+                                          payload=dumps(batch), target=zenoh.QueryTarget.ALL,
+                                          consolidation=zenoh.ConsolidationMode.NONE, timeout=STEP_TIMEOUT_S):
+                if reply.ok is not None:
+                    try:
+                        r = messages.validate(json.loads(reply.ok.payload.to_bytes()), expect="fleetplan.act/1")
+                    except (ValueError, messages.BadMessage):
+                        continue
+                    if r["vehicle"] in steps:
+                        replies[r["vehicle"]] = r
+                if len(replies) == len(steps):
+                    break
+            prof["lockstep_s"] += time.perf_counter() - b
+            prof["ticks"] += 1
+            for n in list(active):
+                r = replies.get(n)
+                if n in dying:
+                    self.lost[n] = lose_at[n]
+                    active.remove(n)
+                    if r is not None and "final" in r:
+                        records[n] = AgentRecord(r["final"])
+                    self.log(f"sim: {n} lost at t = {lose_at[n]:.1f} s (fault)")
+                    continue
+                if r is None:
+                    # no answer within the timeout: the agent is gone; the world stops the vehicle
+                    world.lose(n, now)
+                    self.lost[n] = now
+                    active.remove(n)
+                    self.log(f"sim: {n}'s agent stopped answering at t = {now:.1f} s")
+                    continue
+                self.drivers[n].command(Actuators(r["rpm"], r["rudder_rad"], r["elevator_rad"]))
+                done[n] = r["done"]
+                rep = r.get("report")
+                if rep is None or r["done"] or muted(self.faults, n, now):
+                    continue
+                row = {"t": rep["t"], "name": n, "north_m": rep["north"], "east_m": rep["east"],
+                       "depth_m": rep["depth"], "heading_deg": rep["heading_deg"], "speed_mps": rep["speed"]}
+                for dst in active:
+                    if dst == n or muted(self.faults, dst, now):
+                        continue
+                    self.messages["sent"] += 1
+                    when = link.send(REPORT_BYTES, n, dst, now)
+                    if when is None:
+                        self.messages["lost"] += 1
+                        continue
+                    self.inbox.append((when, dst, {"kind": "reading", "stream": "node_report", "row": row}))
+            if dying:
+                self._await_loss_seen(dying, now)
+            if self.progress is not None:
+                self.progress.update(now - t_start, f"t = {now:7.0f} s")
+            if active and all(done[n] for n in active):
+                break
+        world.flush()
+        wall_s = time.perf_counter() - wall0
+        cpu_s = time.process_time() - cpu0
+        # the dispatcher's account first: agents leaving after the run are not losses
+        got = self._sync(world.t, [], end=True) or {}
+        self.dispatch_report = got.get("report", {})
+        for n in active:
+            for reply in self.session.get(keys.sim(self.fleet, n, "finish"), timeout=STEP_TIMEOUT_S):
+                if reply.ok is not None:
+                    records[n] = AgentRecord(json.loads(reply.ok.payload.to_bytes()))
+        for n in self.names:
+            records.setdefault(n, AgentRecord({"name": n}))
+        result = DryRunResult(self.flown_plan(), world, records, {n: records[n].mission for n in self.names},
+                              seed=self.seed, t_start=t_start)
+        result.wall_s, result.t_end, result.sim_s = wall_s, world.t, world.t - t_start
+        # the simulator's own CPU time (the agents' is theirs, in their processes)
+        result.cpu_s = cpu_s
+        sizes = self.messages.pop("command_bytes")
+        result.messages = dict(self.messages, command_bytes_max=max(sizes, default=0))
+        result.profile = {"world_s": prof["world_s"], "lockstep_s": prof["lockstep_s"], "tick_s": self.tick_s,
+                          "ticks": prof["ticks"]}
+        steps = [a.profile for a in records.values() if a.profile]
+        result.profile["agents_step_s"] = sum(p.get("step_s", 0.0) for p in steps)
+        self.result = result
+        return self.write(result) if self.out is not None else {}
+
+    def flown_plan(self):
+        """The plan as flown: the dispatcher's re-timings replayed in order (each vehicle and
+        the dispatcher computed the same from the same RETIME frames)."""
+        from fleetplan.errors import UserError
+        from fleetplan.fleet.retiming import apply_retime
+
+        plan = self.plan
+        for r in self.dispatch_report.get("retimed", []):
+            try:
+                plan = apply_retime(plan, self.plan, t_now=float(r["t"]), pass_index=int(r["pass"]),
+                                    delta_s=float(r["delta_s"]))
+            except UserError:
+                break
+        return plan
+
+    def write(self, result) -> dict:
+        from fleetplan.dryrun import write_run
+
+        summary = write_run(result, self.out, picture=self.picture)
+        rep = self.dispatch_report
+        summary["transport"] = "zenoh"
+        summary["fleet"] = self.fleet
+        summary["faults"] = [f.text() for f in self.faults]
+        summary["lost"] = rep.get("lost", [{"vehicle": n, "t": t} for n, t in sorted(self.lost.items())])
+        summary["retimed"] = rep.get("retimed", [])
+        rejected = {n: int(a.tally.get("rejected", 0)) for n, a in result.agents.items()}
+        summary["rejected_messages"] = rejected
+        for n, a in result.agents.items():
+            v = summary.setdefault("vehicles", {}).setdefault(n, {})
+            v["rejected_messages"] = rejected[n]
+            v["malformed_messages"] = int(a.tally.get("malformed", 0))
+            v["rejection_reasons"] = a.tally.get("reasons", {})
+            v["retimed"] = len(a.retimed)
+            v["lost"] = n in self.lost
+        (self.out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+        if rep:
+            (self.out / "dispatch.json").write_text(json.dumps(rep, indent=1) + "\n")
+        return summary
+
+    def close(self) -> None:
+        try:
+            self.session.close()
+        except Exception:
+            pass
