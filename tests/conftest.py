@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+import fleetplan  # noqa: F401  (settles MAVLink 2 before any test module imports pymavlink)
+
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("FLEETPLAN_SHARED", ROOT.parent / "shared"))
 MISSIONS = ROOT / "missions"
