@@ -392,8 +392,23 @@ class Behavior:
         return obj
 
     def check_conditions(self) -> bool:
+        # A condition is a pure function of the values of the variables it names: the result
+        # is kept until one of them changes (an idle behaviour's conditions are otherwise
+        # re-parsed and compared at every helm iteration, most of an idle set's cost).
+        conds = self.conditions
+        if not conds:
+            return True
         get = self.bb.get
-        return all(c.evaluate(get) for c in self.conditions)
+        cache = self.__dict__.get("_cond_cache")
+        if cache is None or cache[0] != len(conds):
+            names = tuple(dict.fromkeys(v for c in conds for v in c.variables))
+            cache = [len(conds), names, None, False]
+            self._cond_cache = cache
+        key = tuple([get(v) for v in cache[1]])
+        if key != cache[2]:
+            cache[2] = key
+            cache[3] = all(c.evaluate(get) for c in conds)
+        return cache[3]
 
     def is_runnable(self) -> str:
         if self.completed:

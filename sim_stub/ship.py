@@ -9,6 +9,7 @@ is the truth plus noise; vehicles and logs only ever see the report.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,6 +43,25 @@ class Ship:
     def __post_init__(self) -> None:
         # unwrapped once: LocalTrack.at unwraps on every call, and the world asks thousands of times
         object.__setattr__(self, "_h_unwrapped", np.unwrap(np.radians(self.track.heading_deg)))
+        object.__setattr__(self, "_ends", (self._end_velocity(0), self._end_velocity(-1)))
+
+    def _end_velocity(self, end: int) -> tuple[float, float]:
+        """(v_north, v_east) the ship keeps beyond one end of its track: along the end's heading
+        at the end's speed (the track's speed column, else from its first or last 10 s)."""
+        tr = self.track
+        if len(tr.t) < 2:
+            return 0.0, 0.0
+        h = float(self._h_unwrapped[end])
+        if len(tr.speed_mps) == len(tr.t) and np.isfinite(tr.speed_mps[end]):
+            v = float(tr.speed_mps[end])
+        else:
+            t_end = float(tr.t[end])
+            t_in = t_end + 10.0 if end == 0 else t_end - 10.0
+            t_in = min(max(t_in, float(tr.t[0])), float(tr.t[-1]))
+            dn = float(np.interp(t_in, tr.t, tr.north) - tr.north[end])
+            de = float(np.interp(t_in, tr.t, tr.east) - tr.east[end])
+            v = math.hypot(dn, de) / max(abs(t_in - t_end), 1e-9)
+        return v * math.cos(h), v * math.sin(h)
 
     def _track_time(self, t: np.ndarray) -> np.ndarray:
         tau = self.track.t[0] + (t - self.track.t[0]) * (1.0 + self.speed_error)
@@ -56,6 +76,16 @@ class Ship:
         tr = self.track
         n, e = np.interp(tau, tr.t, tr.north), np.interp(tau, tr.t, tr.east)
         h = np.interp(tau, tr.t, self._h_unwrapped)
+        # beyond its track the ship holds its end heading and speed (it was under way before
+        # the track starts and stays so after it ends): no standstill, no jump to speed
+        # (before the start on the clock itself: lateness and speed error act along the track)
+        before, after = t - tr.t[0], tau - tr.t[-1]
+        if before.min() < 0.0:
+            dt = np.minimum(before, 0.0)
+            n, e = n + dt * self._ends[0][0], e + dt * self._ends[0][1]
+        if after.max() > 0.0:
+            dt = np.maximum(after, 0.0)
+            n, e = n + dt * self._ends[1][0], e + dt * self._ends[1][1]
         if self.wander_m:
             w = 2 * np.pi / self.wander_period_s
             off = self.wander_m * (0.7 * np.sin(w * t + self.phases[0]) + 0.3 * np.sin(2.7 * w * t + self.phases[1]))

@@ -133,9 +133,10 @@ class Fleet:
 
     def command(self, i: int, rpm: float, rudder: float, elevator: float) -> None:
         p = self.p
-        self.rpm[i] = n = float(np.clip(rpm, -p.max_rpm, p.max_rpm))
-        self.rudder[i] = float(np.clip(rudder, -p.max_rudder, p.max_rudder))
-        self.elevator[i] = float(np.clip(elevator, -p.max_elevator, p.max_elevator))
+        # plain float clamps: np.clip on a scalar costs ~10 us each, and agents command at 4 Hz
+        self.rpm[i] = n = _clamp(float(rpm), p.max_rpm)
+        self.rudder[i] = _clamp(float(rudder), p.max_rudder)
+        self.elevator[i] = _clamp(float(elevator), p.max_elevator)
         self._thrust[i] = self.dt * p.k_thrust * n * abs(n)
         self._r_gain[i] = p.k_rudder * self.rudder[i]
         self._q_gain[i] = -p.k_elevator * self.elevator[i]
@@ -194,6 +195,11 @@ class Fleet:
                        vn, ve, vd, (vn - vn0) * inv_dt, (ve - ve0) * inv_dt, (vd - vd0) * inv_dt,
                        rpm[i], cn, ce)
         return list(rows)
+
+
+def _clamp(v: float, limit: float) -> float:
+    """v limited to [-limit, limit]; NaN stays NaN (as np.clip leaves it)."""
+    return limit if v > limit else (-limit if v < -limit else v)
 
 
 def body_rates(roll, pitch, droll, dpitch, dyaw):

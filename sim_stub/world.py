@@ -167,8 +167,12 @@ class World:
                     float(sc["wander_period_s"]), float(sc["heading_wobble_deg"]),
                     _rng(seed, "ship-wander").uniform(0, 2 * np.pi, 6),
                     float(plan.ship.get("length_m", 60.0)))
+        # the plan's own bottom transponders (its `range` table) are part of the world; a config
+        # listing a transponder of the same id (the dry run's, or a moved one) takes precedence
+        known = {str(b["id"]) for b in cfg["ranging"]["beacons"]}
+        fixed = [b for b in plan_beacons(plan) if b.id not in known]
         world = cls(epoch=plan.epoch, origin=plan.origin, names=[v.name for v in plan.vehicles],
-                    config=cfg, seed=seed, vehicle=vehicle, ship=ship)
+                    config=cfg, seed=seed, vehicle=vehicle, ship=ship, fixed_beacons=fixed)
         t0 = min(v.waypoints[0].t for v in plan.vehicles if v.waypoints)
         for i, v in enumerate(plan.vehicles):
             w0 = v.waypoints[0]
@@ -294,14 +298,19 @@ class World:
             due = [d for d in self.delayed[i] if d[0] <= self.t and d[0] < self.lost_at[i]]
             self.delayed[i] = [d for d in self.delayed[i] if d[0] > self.t]
             self.queues[i] += [(stream, cols) for _, stream, cols in due]
+        keys = []
         for stream, cols in self.queues[i]:
-            names = list(cols)
-            for vals in zip(*(cols[c].tolist() if isinstance(cols[c], np.ndarray) else cols[c] for c in names)):
-                out.append(SensorReading(stream, dict(zip(names, vals))))
+            names = tuple(cols)
+            cols_l = [v.tolist() if isinstance(v, np.ndarray) else list(v) for v in cols.values()]
+            rows = [SensorReading(stream, dict(zip(names, vals))) for vals in zip(*cols_l)]
+            out += rows
+            keys += cols_l[names.index("t_received")] if "t_received" in cols else cols_l[names.index("t")]
         self.queues[i] = []
+        if not out:
+            return out
         # in order of arrival: a message carries its send time `t` and arrival `t_received`
-        out.sort(key=lambda r: r.row.get("t_received", r.row["t"]))
-        return out
+        order = sorted(range(len(out)), key=keys.__getitem__)
+        return [out[k] for k in order]
 
     def _emit(self, i: int, stream: str, cols: dict, *, log: bool = True) -> None:
         if len(cols["t"]) == 0:
@@ -728,6 +737,27 @@ class World:
             write_csv(run_dir / "ship_truth.csv", self.ship_table(true=True))
         for name in self.names:
             write_vlog(run_dir / "vehicles" / name, self.vehicle_log(name))
+
+
+def plan_beacons(plan) -> list[Beacon]:
+    """The fixed bottom transponders of a plan's `range` table ({id, north, east, depth_m} in
+    the plan's frame, or {id, lat, lon, depth_m})."""
+    from fleetplan.geodesy import geodetic_to_ned
+
+    rng = (getattr(plan, "extra", None) or {}).get("range") or {}
+    out = []
+    for k, tp in enumerate(rng.get("transponders", []) if isinstance(rng, dict) else []):
+        try:
+            if "north" in tp and "east" in tp:
+                n, e = float(tp["north"]), float(tp["east"])
+            else:
+                n, e, _ = geodetic_to_ned(float(tp["lat"]), float(tp["lon"]), plan.origin)
+                n, e = float(n), float(e)
+            out.append(Beacon(str(tp["id"]), n, e, float(tp.get("depth_m", tp.get("depth", 0.0)))))
+        except (KeyError, TypeError, ValueError):
+            raise UserError("needs id and north, east (or lat, lon) and depth_m",
+                            key=f"range.transponders[{k}]") from None
+    return out
 
 
 def transponder_from_report(rep: dict, tp: dict) -> np.ndarray:

@@ -28,6 +28,7 @@ from fleetplan.nav.onboard import OnboardConfig, OnboardFilter
 from fleetplan.vehicle_io import Actuators, SensorReading
 
 TWO_PI = 2.0 * math.pi
+SHIP_FIT_DRIFT_FRAC = 0.05   # a fitted ship carried forward is off by this share of its run since the fit
 NAV_LOG_COLUMNS = ("t", "north_m", "east_m", "depth_m", "heading_deg", "speed_mps", "water_speed_mps",
                    "current_north_mps", "current_east_mps", "north_std_m", "east_std_m", "heading_std_deg",
                    "speed_scale", "compass_bias_deg", "range_scale", "fixed")
@@ -91,6 +92,7 @@ class ShipFit:
         self._fit_n = None
         self.steady = False
         self.turn_rate = 0.0
+        self.rms_m = 0.0          # the fit's residual per report (GPS noise, unmodelled motion)
 
     def add(self, t: float, north: float, east: float, heading_deg: float) -> None:
         if self.rows and t <= self.rows[-1][0]:
@@ -123,6 +125,7 @@ class ShipFit:
             out = self._fit_rows(self.rows[-3:])
         self.steady = len(self.rows) >= 3 and out[6] <= self.max_rms_m
         self.turn_rate = out[5]
+        self.rms_m = out[6]
         self._fit, self._fit_n = out[:5], key
         return self._fit
 
@@ -343,9 +346,15 @@ class Agent:
         if est is not None and math.hypot(n - est.north_m, e - est.east_m) > self.cfg.ship_transponder_range_m:
             return
         filt = self.filter
+        # how well the fit places the ship: its reports' residual averaged over the window,
+        # plus a small share of the way it went since its last report (speed or turn changes)
+        k = len(self.ship.rows)
+        sigma = math.hypot(self.ship.rms_m / math.sqrt(max(k - 3, 1)),
+                           SHIP_FIT_DRIFT_FRAC * fit[4] * max(age, 0.0))
         for tid, x, y, z in self.cfg.ship_transponders:
             filt.process(SensorReading("beacons", {"t": now, "beacon": tid, "north_m": n + c * x - s * y,
-                                                   "east_m": e + s * x + c * y, "depth_m": z}))
+                                                   "east_m": e + s * x + c * y, "depth_m": z,
+                                                   "sigma_m": sigma}))
 
     def _control(self, now: float) -> None:
         dt = self._ctl_dt if self._last_ctl_t is None else min(max(now - self._last_ctl_t, 1e-3), 1.0)

@@ -113,6 +113,9 @@ class OnboardConfig:
     fix_window_s: float = 2.0               # replies this close in time form one trilateration
     beacon_max_age_s: float = 10.0          # a moving transponder's last report may be this old
     ship_transponders: tuple[tuple[str, float, float, float], ...] = ()  # (id, x, y, z) ship frame
+    # a moving transponder placed by extrapolating its last reports is uncertain by this
+    # fraction of the distance it moved since the last one (its unmodelled turn and speed change)
+    beacon_extrapolation_frac: float = 0.2
 
     def __post_init__(self) -> None:
         # derived once: hashing a config on every step would cost more than the step
@@ -253,11 +256,16 @@ def _scalar_update(state: NavState, h: np.ndarray, innovation: float, r: float,
 def update_range(state: NavState, range_m: float, beacon_ned: tuple[float, float, float],
                  depth_m: float, u: Controls, cfg: OnboardConfig, *,
                  capped: bool = True, travel_s: float | None = None, age_s: float = 0.0,
-                 test_only: bool = False) -> tuple[NavState, Gate]:
+                 test_only: bool = False, beacon_sigma_m: float = 0.0,
+                 moving: bool = False) -> tuple[NavState, Gate]:
     """One transponder reply (eq. 21, with the round trip and the sound-speed scale).
 
     `age_s`: the reply was stamped this long before the state's time (replies of one ping are
     taken together after the last arrives); the vehicle was then v * age_s back along its way.
+    `beacon_sigma_m`: the transponder's own position uncertainty (a moving one, placed from
+    reports), added to the range noise. `moving`: a reply much shorter than predicted from a
+    moving transponder is refused ("short_moving") rather than believed: it more likely says
+    the transponder is misplaced than that the vehicle is.
     """
     vn, ve = ground_velocity(state, u)
     x = state.x
@@ -269,7 +277,7 @@ def update_range(state: NavState, range_m: float, beacon_ned: tuple[float, float
     h = np.zeros(NX)
     h[N], h[E], h[KAPPA] = pred.d_north, pred.d_east, pred.d_kappa
     ph = state.P @ h
-    r = (cfg.range_sigma_m + cfg.range_sigma_frac * range_m) ** 2
+    r = (cfg.range_sigma_m + cfg.range_sigma_frac * range_m) ** 2 + beacon_sigma_m * beacon_sigma_m
     y = range_m - pred.range_m
     gate = range_gate(y, float(h @ ph), r, long_sigma=cfg.range_long_sigma,
                       short_sigma=cfg.range_short_sigma,
@@ -278,6 +286,8 @@ def update_range(state: NavState, range_m: float, beacon_ned: tuple[float, float
         return state, gate
     hph = float(h @ ph)
     if y < 0.0 and y * y > cfg.range_short_inflate_sigma ** 2 * (hph + r):
+        if moving:
+            return state, gate._replace(accepted=False, reason="short_moving")
         # multipath cannot make a reply short: a reply this much shorter than predicted says
         # the estimate is off (an outlier taken earlier, a long gap): widen, then believe it
         state = inflate_position(state, abs(y))
@@ -348,24 +358,47 @@ def reset_position(state: NavState, north_m: float, east_m: float, sigma_m: floa
 class _BeaconTrack:
     """Reported positions of one transponder, causal: only what has arrived so far."""
 
-    __slots__ = ("t", "n", "e", "d", "fixed")
+    __slots__ = ("t", "n", "e", "d", "s", "fixed")
 
     def __init__(self) -> None:
         self.t: list[float] = []
         self.n: list[float] = []
         self.e: list[float] = []
         self.d: list[float] = []
+        self.s: list[float] = []        # each report's own position uncertainty (1 sigma, m)
         self.fixed = False
 
-    def add(self, t: float, n: float, e: float, d: float) -> None:
+    def add(self, t: float, n: float, e: float, d: float, sigma_m: float = 0.0) -> None:
         if self.t and t < self.t[-1]:
             return  # late report of a moving transponder: ignore
+        if self.t and t == self.t[-1]:
+            # a second report for the same instant replaces the first: kept both, the track
+            # would have dt = 0 there and hold the transponder still instead of extrapolating
+            self.n[-1], self.e[-1], self.d[-1], self.s[-1] = n, e, d, sigma_m
+            return
         self.t.append(t)
         self.n.append(n)
         self.e.append(e)
         self.d.append(d)
+        self.s.append(sigma_m)
         if len(self.t) > 64:  # keep the recent past only: the agent runs for hours
-            del self.t[:32], self.n[:32], self.e[:32], self.d[:32]
+            del self.t[:32], self.n[:32], self.e[:32], self.d[:32], self.s[:32]
+
+    @property
+    def moving(self) -> bool:
+        return not self.fixed and len(self.t) >= 2
+
+    def sigma_at(self, t: float, frac: float) -> float:
+        """Position uncertainty at t (after `at` gave a position): the report's own, plus
+        `frac` of the distance the transponder moved since its last report (extrapolated)."""
+        if not self.moving:
+            return self.s[-1] if self.s else 0.0
+        ts = self.t
+        dt = ts[-1] - ts[-2]
+        if t <= ts[-1] or dt <= 0.0:
+            return self.s[-1]
+        speed = math.hypot(self.n[-1] - self.n[-2], self.e[-1] - self.e[-2]) / dt
+        return math.hypot(self.s[-1], frac * speed * (t - ts[-1]))
 
     def at(self, t: float, max_age_s: float) -> tuple[float, float, float] | None:
         if self.fixed or len(self.t) == 1:
@@ -436,6 +469,7 @@ class OnboardFilter:
         self._compass_rejects = 0
         self._field = _FieldReference()
         self._field_anomaly = 0.0
+        self._handlers: dict = {}
         if self.cfg.initial_north_m is not None and self.cfg.initial_east_m is not None:
             self._pending_start = (self.cfg.initial_north_m, self.cfg.initial_east_m)
         else:
@@ -454,21 +488,24 @@ class OnboardFilter:
         self._dpsi = 0.0
 
     def set_beacon(self, beacon: str, north_m: float, east_m: float, depth_m: float,
-                   t: float = 0.0, fixed: bool = False) -> None:
+                   t: float = 0.0, fixed: bool = False, sigma_m: float = 0.0) -> None:
         track = self._beacons.setdefault(str(beacon), _BeaconTrack())
-        track.add(t, north_m, east_m, depth_m)
+        track.add(t, north_m, east_m, depth_m, sigma_m)
         track.fixed = track.fixed or fixed
 
     def process(self, reading: SensorReading) -> None:
         stream, row = reading
         t = float(row["t"])
-        handler = getattr(self, "_on_" + stream, None)
+        if stream == "imu":       # 20 Hz, most of the readings: integrated, no predict
+            self._on_imu(t, row)
+            return
+        handler = self._handlers.get(stream)
         if handler is None:
-            self.stats["ignored_" + stream] += 1
-            return
-        if stream == "imu":
-            handler(t, row)
-            return
+            handler = getattr(self, "_on_" + stream, None)
+            if handler is None:
+                self.stats["ignored_" + stream] += 1
+                return
+            self._handlers[stream] = handler
         if self._ping and t - self._ping[0][0] > self.cfg.ping_window_s:
             self._flush_ping()
         if self.state is not None and t > self.state.t:
@@ -502,7 +539,7 @@ class OnboardFilter:
 
     def _on_beacons(self, t, row):
         self.set_beacon(row["beacon"], float(row["north_m"]), float(row["east_m"]),
-                        float(row["depth_m"]), t)
+                        float(row["depth_m"]), t, sigma_m=float(row.get("sigma_m", 0.0) or 0.0))
 
     def _on_ship(self, t, row):
         if not self.cfg.ship_transponders:
@@ -591,8 +628,8 @@ class OnboardFilter:
         if track is None:
             self.stats["range_unknown_beacon"] += 1
             return
-        pos = track.at(t + reply_time_offset_s(r, cfg.sound_speed_mps, cfg.range_stamp,
-                                               cfg.turnaround_s), cfg.beacon_max_age_s)
+        t_reply = t + reply_time_offset_s(r, cfg.sound_speed_mps, cfg.range_stamp, cfg.turnaround_s)
+        pos = track.at(t_reply, cfg.beacon_max_age_s)
         if pos is None:
             self.stats["range_stale_beacon"] += 1
             return
@@ -606,7 +643,9 @@ class OnboardFilter:
         travel = (t - float(tp)) if tp is not None and cfg.range_stamp == "receive" else None
         if self._ping and t - self._ping[0][0] > cfg.ping_window_s:
             self._flush_ping()
-        self._ping.append((t, beacon, r, pos, travel))
+        moving = track.moving
+        sig = track.sigma_at(t_reply, cfg.beacon_extrapolation_frac)
+        self._ping.append((t, beacon, r, pos, travel, sig, moving))
 
     def _flush_ping(self) -> None:
         """Take one interrogation's replies together, shortest (relative to the prediction)
@@ -616,19 +655,21 @@ class OnboardFilter:
         st, u, cfg = self.state, self.controls(), self.cfg
         if len(ping) > 1:
             def normalised(item):
-                t, _, r, pos, travel = item
+                t, _, r, pos, travel, sig, moving = item
                 _, g = update_range(st, r, pos, self._depth, u, cfg, capped=False,
-                                    travel_s=travel, age_s=st.t - t, test_only=True)
+                                    travel_s=travel, age_s=st.t - t, test_only=True,
+                                    beacon_sigma_m=sig, moving=moving)
                 return g.distance
             ping.sort(key=normalised)
-        for t, beacon, r, pos, travel in ping:
-            self._take_range(st.t - t, beacon, r, pos, travel)
+        for t, beacon, r, pos, travel, sig, moving in ping:
+            self._take_range(st.t - t, beacon, r, pos, travel, sig, moving)
 
-    def _take_range(self, age_s, beacon, r, pos, travel) -> None:
+    def _take_range(self, age_s, beacon, r, pos, travel, sig=0.0, moving=False) -> None:
         cfg = self.cfg
         capped = not self._lost()
         self.state, gate = update_range(self.state, r, pos, self._depth, self.controls(), cfg,
-                                        capped=capped, travel_s=travel, age_s=age_s)
+                                        capped=capped, travel_s=travel, age_s=age_s,
+                                        beacon_sigma_m=sig, moving=moving)
         if gate.accepted:
             self._rejects.pop(beacon, None)
             self._reject_run = 0
@@ -645,7 +686,8 @@ class OnboardFilter:
         del history[:-cfg.reacquire_after]
         if len(history) >= cfg.reacquire_after and consistent(history, cfg.reacquire_spread_m):
             self.state, gate = update_range(self.state, r, pos, self._depth, self.controls(),
-                                            cfg, capped=False, travel_s=travel, age_s=age_s)
+                                            cfg, capped=False, travel_s=travel, age_s=age_s,
+                                            beacon_sigma_m=sig)
             if gate.accepted:
                 self._rejects.pop(beacon, None)
                 self._reject_run = 0

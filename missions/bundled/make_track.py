@@ -3,7 +3,8 @@
     python missions/bundled/make_track.py            # rewrites ship_track.csv beside this file
     python missions/bundled/make_track.py --nmea X   # also writes the same track as NMEA 0183
 
-The ship (60 m, 2.5 m/s) steams north through the range centre, then makes 270° cloverleaf
+The ship (60 m, 2.5 m/s) steams north from well south of the range (the track spans the whole
+mission: see LEAD_IN_M) through the range centre, then makes 270° cloverleaf
 turns of 150 m radius to cross the centre heading east, south and west. A real ship does not
 follow a ruled line: the track sways a little about its intended path (0.5 m, period 3 min),
 its gyro heading yaws about the course (0.2°, 20 s period, plus 0.05° noise) and the GPS fix
@@ -29,8 +30,15 @@ EPOCH = datetime(2026, 6, 15, 9, 0, 0, tzinfo=timezone.utc)
 SPEED_MPS = 2.5
 TURN_RADIUS_M = 150.0
 HALF_LEG_M = 220.0                          # each pass runs this far either side of the centre
-LEAD_IN_M = 320.0                           # extra straight before the first pass
-RUN_OFF_M = 120.0                           # and after the last
+# The track covers the whole mission, from before the first vehicle launches to after the last
+# recovers (the planner's clock starts with the track): the ship steams in from 1.6 km south
+# while the vehicles transit and calibrate, and runs on west after the last pass.
+LEAD_IN_M = 1400.0                          # extra straight before the first pass
+RUN_OFF_M = 1400.0                          # and after the last
+# The passes keep the sway, yaw and speed phases they had when the track began 320 m before
+# the first pass (the lead-in was lengthened only to cover the mission): the extension is
+# added before and after them, it does not re-time what the ship does over the range.
+PHASE_LEAD_IN_M = 320.0
 DT_S = 1.0
 
 
@@ -80,19 +88,20 @@ def make(seed: int = 2009, *, headings_deg=(0.0, 90.0, 180.0, 270.0), half_leg_m
     # speed varies by ~1 % over minutes, as a ship's does with wind and waves
     t_end = s[-1] / speed_mps
     t = np.arange(0.0, t_end, DT_S)
-    speed = speed_mps * (1.0 + 0.01 * np.sin(2 * math.pi * t / 400.0 + 0.3))
+    tp = t - (lead_in_m - PHASE_LEAD_IN_M) / speed_mps      # the periodic terms' clock
+    speed = speed_mps * (1.0 + 0.01 * np.sin(2 * math.pi * tp / 400.0 + 0.3))
     dist = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * DT_S)])
     keep = dist <= s[-1]
-    t, speed, dist = t[keep], speed[keep], dist[keep]
+    t, tp, speed, dist = t[keep], tp[keep], speed[keep], dist[keep]
     pn, pe = np.interp(dist, s, n), np.interp(dist, s, e)
     crs = np.interp(dist, s, course)
     # lateral sway about the intended path, and the heading it implies
-    sway = 0.5 * np.sin(2 * math.pi * t / 180.0)
-    sway_rate = 0.5 * 2 * math.pi / 180.0 * np.cos(2 * math.pi * t / 180.0)
+    sway = 0.5 * np.sin(2 * math.pi * tp / 180.0)
+    sway_rate = 0.5 * 2 * math.pi / 180.0 * np.cos(2 * math.pi * tp / 180.0)
     pn = pn - sway * np.sin(crs)
     pe = pe + sway * np.cos(crs)
     track_course = crs + np.arctan2(sway_rate, speed)
-    yaw = np.radians(0.2) * np.sin(2 * math.pi * t / 20.0 + 1.0)
+    yaw = np.radians(0.2) * np.sin(2 * math.pi * tp / 20.0 + 1.0)
     heading = np.degrees(track_course + yaw) + rng.normal(0.0, 0.05, len(t))
     pn = pn + rng.normal(0.0, 0.03, len(t))
     pe = pe + rng.normal(0.0, 0.03, len(t))
