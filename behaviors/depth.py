@@ -7,45 +7,22 @@ must say `duration = no-time-limit` (or a time) for it to last beyond its first 
 from __future__ import annotations
 
 from behaviors.behavior import Behavior, param_number
+from behaviors.constant import ConstantPeak
 from behaviors.objective import Objective, zaic_leq, zaic_peak
 
 
 _num = param_number
 
 
-class ConstantDepth(Behavior):
+class ConstantDepth(ConstantPeak):
     kind = "BHV_ConstantDepth"
     decides = ("depth",)
-    default_duration = 0.0
-
-    def __init__(self, name=None, **params):
-        self.depth = 0.0
-        self.peakwidth = 3.0
-        self.basewidth = 100.0
-        self.summitdelta = 50.0
-        self.depth_mismatch_var = ""
-        super().__init__(name, **params)
-
-    def set_param(self, param, value):
-        v = value.strip()
-        if param == "depth":
-            self.depth = _num(v)
-        elif param == "peakwidth":
-            self.peakwidth = _num(v)
-        elif param == "basewidth":
-            self.basewidth = _num(v)
-        elif param == "summitdelta":
-            self.summitdelta = min(100.0, _num(v))
-        elif param == "depth_mismatch_var":
-            self.depth_mismatch_var = v
-        else:
-            return super().set_param(param, value)
-        return True
+    target, nav_var = "depth", "NAV_DEPTH"
+    peak_defaults = (3.0, 100.0, 50.0)
 
     def on_run_state(self):
         self.osd = self.bb.num("NAV_DEPTH", 0.0)
-        if self.depth_mismatch_var:
-            self.post(self.depth_mismatch_var, abs(self.depth - self.osd))
+        self.report_mismatch(self.mismatch())
         return Objective(pwt=self.pwt, depth=zaic_peak(self.domain.depth_m, self.depth, self.peakwidth,
                                                        self.basewidth, self.summitdelta))
 

@@ -2,48 +2,34 @@
 
 from __future__ import annotations
 
-from behaviors.behavior import Behavior
 from behaviors.behavior import param_number as _num
+from behaviors.constant import ConstantPeak
 from behaviors.objective import Objective, zaic_peak
 
 
-class ConstantHeading(Behavior):
+class ConstantHeading(ConstantPeak):
     kind = "BHV_ConstantHeading"
     decides = ("heading",)
-    default_duration = 0.0
+    target, nav_var = "heading", "NAV_HEADING"
+    peak_defaults = (10.0, 170.0, 25.0)
 
     def __init__(self, name=None, **params):
-        self.heading = 0.0
-        self.peakwidth = 10.0
-        self.basewidth = 170.0
-        self.summitdelta = 25.0
         self.complete_thresh = -1.0
-        self.heading_mismatch_var = ""
         super().__init__(name, **params)
 
+    def parse_target(self, text: str) -> float:
+        return _num(text, None) % 360.0
+
     def set_param(self, param, value):
-        v = value.strip()
-        if param == "heading":
-            self.heading = _num(v, None) % 360.0
-        elif param == "peakwidth":
-            self.peakwidth = _num(v)
-        elif param == "basewidth":
-            self.basewidth = _num(v)
-        elif param == "summitdelta":
-            self.summitdelta = min(100.0, _num(v))
-        elif param == "complete_thresh":
-            self.complete_thresh = _num(v, None)
-        elif param == "heading_mismatch_var":
-            self.heading_mismatch_var = v
-        else:
-            return super().set_param(param, value)
-        return True
+        if param == "complete_thresh":
+            self.complete_thresh = _num(value.strip(), None)
+            return True
+        return super().set_param(param, value)
 
     def on_run_state(self):
         osh = self.bb.num("NAV_HEADING", 0.0) % 360.0
         delta = abs((self.heading - osh + 180.0) % 360.0 - 180.0)
-        if self.heading_mismatch_var:
-            self.post(self.heading_mismatch_var, delta)
+        self.report_mismatch(delta)
         if delta < self.complete_thresh:
             self.set_complete()
             return None
@@ -51,38 +37,14 @@ class ConstantHeading(Behavior):
                                                          self.basewidth, self.summitdelta, wrap=360.0))
 
 
-class ConstantSpeed(Behavior):
+class ConstantSpeed(ConstantPeak):
     kind = "BHV_ConstantSpeed"
     decides = ("speed",)
-    default_duration = 0.0
-
-    def __init__(self, name=None, **params):
-        self.speed = 0.0
-        self.peakwidth = 0.0
-        self.basewidth = 0.2
-        self.summitdelta = 0.0
-        self.speed_mismatch_var = ""
-        super().__init__(name, **params)
-
-    def set_param(self, param, value):
-        v = value.strip()
-        if param == "speed":
-            self.speed = _num(v)
-        elif param == "peakwidth":
-            self.peakwidth = _num(v)
-        elif param == "basewidth":
-            self.basewidth = _num(v)
-        elif param == "summitdelta":
-            self.summitdelta = min(100.0, _num(v))
-        elif param == "speed_mismatch_var":
-            self.speed_mismatch_var = v
-        else:
-            return super().set_param(param, value)
-        return True
+    target, nav_var = "speed", "NAV_SPEED"
+    peak_defaults = (0.0, 0.2, 0.0)
 
     def on_run_state(self):
-        if self.speed_mismatch_var:
-            self.post(self.speed_mismatch_var, abs(self.speed - self.bb.num("NAV_SPEED", 0.0)))
+        self.report_mismatch(self.mismatch())
         return Objective(pwt=self.pwt, speed=zaic_peak(self.domain.speed_mps, self.speed, self.peakwidth,
                                                        self.basewidth, self.summitdelta))
 
