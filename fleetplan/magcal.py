@@ -43,7 +43,7 @@ class MagCalibration:
     residual_nT: float         # rms of |calibrated| - F over the manoeuvre
     field_nT: float            # F used (mean)
     field_source: str
-    swing_nT: float            # peak |deviation| of |calibrated| from its mean over the manoeuvre
+    swing_nT: float            # peak heading-dependent deviation of |calibrated| (heading_swing)
     raw_swing_nT: float        # the same for the uncalibrated magnitude
     alignment_residual_nT: float  # rms vector misfit after the body-frame rotation
     rotation_deg: float        # angle of that rotation
@@ -52,6 +52,7 @@ class MagCalibration:
     n_samples: int
     t_span: tuple
     notes: tuple = ()
+    swing_binned_nT: float = float("nan")  # the same from 10-degree bin means: noise included
 
     def apply(self, raw) -> np.ndarray:
         return (np.asarray(raw, float) - self.offset) @ self.gain.T
@@ -65,7 +66,8 @@ class MagCalibration:
                 "alignment_residual_nT": float(self.alignment_residual_nT),
                 "rotation_deg": float(self.rotation_deg), "condition": float(self.condition),
                 "poorly_excited": list(self.poorly_excited), "n_samples": int(self.n_samples),
-                "t_span": [float(v) for v in self.t_span], "notes": list(self.notes)}
+                "t_span": [float(v) for v in self.t_span], "notes": list(self.notes),
+                "swing_binned_nT": float(self.swing_binned_nT)}
 
     @staticmethod
     def from_json(doc: dict) -> "MagCalibration":
@@ -76,7 +78,8 @@ class MagCalibration:
                               float(doc.get("alignment_residual_nT", float("nan"))),
                               float(doc.get("rotation_deg", 0.0)), float(doc.get("condition", float("nan"))),
                               tuple(doc.get("poorly_excited", ())), int(doc.get("n_samples", 0)),
-                              tuple(doc.get("t_span", (0.0, 0.0))), tuple(doc.get("notes", ())))
+                              tuple(doc.get("t_span", (0.0, 0.0))), tuple(doc.get("notes", ())),
+                              float(doc.get("swing_binned_nT", float("nan"))))
 
 
 def identity(field_nT: float = float("nan"), note: str = "no calibration manoeuvre") -> MagCalibration:
@@ -360,13 +363,15 @@ def fit(raw: np.ndarray, field_nT, *, attitude: tuple | None = None, field_dir_n
     residual = float(np.sqrt(np.mean(dev ** 2)))
     rawm = np.linalg.norm(raw, axis=1)
     if use_att:
-        # heading-dependent swing: the deviation averaged in 10-degree heading bins, so sensor
-        # noise peaks are not mistaken for a heading effect (the paper's -475 nT was systematic)
+        # heading-dependent swing: the deviation curve in heading, so sensor noise is not
+        # mistaken for a heading effect (the paper's -475 nT was systematic)
         swing = heading_swing(heading, dev)
         raw_swing = heading_swing(heading, rawm)
+        swing_binned = heading_swing_binned(heading, dev)
     else:
         swing = float(np.max(np.abs(dev - dev.mean())))
         raw_swing = float(np.max(np.abs(rawm - rawm.mean())))
+        swing_binned = float("nan")
     vec_res = float(np.sqrt(np.mean(np.sum((exp_all - cal_all) ** 2, axis=1)))) if use_att else float("nan")
     # conditioning of the scalar (static-field) part alone: what the manoeuvre determines
     J = sol.jac[: x.shape[0], :9]
@@ -382,11 +387,46 @@ def fit(raw: np.ndarray, field_nT, *, attitude: tuple | None = None, field_dir_n
     angle = float(np.degrees(np.arccos(np.clip((np.trace(Q) - 1) / 2, -1, 1))))
     span = (float(t[0]), float(t[-1])) if t is not None and len(t) else (0.0, 0.0)
     return MagCalibration(gain, o, residual, Fm, field_source, swing, raw_swing, vec_res, angle, cond,
-                          tuple(weak), n, span, tuple(notes))
+                          tuple(weak), n, span, tuple(notes), swing_binned)
 
 
-def heading_swing(heading_deg, value, bin_deg: float = 10.0) -> float:
-    """Peak |mean in a heading bin - overall mean| of `value` over the headings flown."""
+def heading_swing(heading_deg, value, order: int = 4, bin_deg: float = 10.0) -> float:
+    """Peak |heading-dependent part| of `value`: the deviation curve over the headings flown.
+
+    The curve is a least-squares Fourier series in heading up to `order` (the classical compass
+    deviation coefficients: hard iron gives the first harmonic, soft iron the second; 3 and 4 are
+    margin for what those leave at second order), peak |curve - its constant| on a 1-degree
+    grid. Bin means would not do: the fluxgate's slow noise (tens of nT correlated over about
+    a second) is barely averaged in a 10-degree bin of a circle flown in a minute, so the peak
+    bin mean is set by noise (about 20 nT with no heading effect at all), not by the calibration.
+    Headings not flown (fewer than 3 samples in a `bin_deg` bin) are not evaluated; with too few
+    bins for the series, its order is lowered.
+    """
+    h = np.mod(np.asarray(heading_deg, float), 360.0)
+    v = np.asarray(value, float)
+    ok = np.isfinite(h) & np.isfinite(v)
+    h, v = h[ok], v[ok]
+    b = (h // bin_deg).astype(int)
+    ks, counts = np.unique(b, return_counts=True)
+    flown = ks[counts >= 3]
+    if not flown.size:
+        return float("nan")
+    order = int(min(order, (flown.size - 1) // 2))
+    if order < 1:
+        return float("nan")
+    r = np.radians(h)
+    A = np.column_stack([np.ones_like(r)] + [f(k * r) for k in range(1, order + 1) for f in (np.cos, np.sin)])
+    coef, *_ = np.linalg.lstsq(A, v, rcond=None)
+    g = np.arange(0.0, 360.0, 1.0)
+    g = g[np.isin((g // bin_deg).astype(int), flown)]
+    gr = np.radians(g)
+    G = np.column_stack([f(k * gr) for k in range(1, order + 1) for f in (np.cos, np.sin)])
+    return float(np.max(np.abs(G @ coef[1:])))
+
+
+def heading_swing_binned(heading_deg, value, bin_deg: float = 10.0) -> float:
+    """Peak |mean in a heading bin - mean of the bin means|: the heading effect plus the noise
+    left in a bin's mean (kept in the report beside `heading_swing` to show that floor)."""
     h = np.mod(np.asarray(heading_deg, float), 360.0)
     v = np.asarray(value, float)
     b = (h // bin_deg).astype(int)
@@ -403,7 +443,7 @@ def compare(cals: dict[str, MagCalibration]) -> list[dict]:
     for name, c in sorted(cals.items()):
         sv = np.linalg.svd(c.gain, compute_uv=False)
         rows.append({"vehicle": name, "residual_nT": c.residual_nT, "swing_nT": c.swing_nT,
-                     "raw_swing_nT": c.raw_swing_nT, "offset_nT": float(np.linalg.norm(c.offset)),
+                     "swing_binned_nT": c.swing_binned_nT, "raw_swing_nT": c.raw_swing_nT, "offset_nT": float(np.linalg.norm(c.offset)),
                      "gain_min": float(sv.min()), "gain_max": float(sv.max()),
                      "alignment_residual_nT": c.alignment_residual_nT, "rotation_deg": c.rotation_deg,
                      "condition": c.condition, "poorly_excited": list(c.poorly_excited), "n_samples": c.n_samples})

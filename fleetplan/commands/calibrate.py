@@ -62,11 +62,11 @@ def run(args) -> int:
     if not cals:
         detail = "; ".join(f"{n}: {m}" for n, m in failed.items())
         raise UserError(f"no vehicle could be calibrated ({detail})", path=src)
-    print(f"{'vehicle':<10} {'residual nT':>11} {'swing nT':>9} {'raw swing':>9} {'|offset| nT':>11} "
+    print(f"{'vehicle':<10} {'residual nT':>11} {'swing nT':>9} {'raw swing':>9} {'binned':>7} {'|offset| nT':>11} "
           f"{'align nT':>9} {'rot deg':>7}  weak axes")
     for row in magcal.compare(cals):
         print(f"{row['vehicle']:<10} {row['residual_nT']:>11.1f} {row['swing_nT']:>9.1f} {row['raw_swing_nT']:>9.0f} "
-              f"{row['offset_nT']:>11.0f} {row['alignment_residual_nT']:>9.0f} {row['rotation_deg']:>7.2f}  "
+              f"{row['swing_binned_nT']:>7.1f} {row['offset_nT']:>11.0f} {row['alignment_residual_nT']:>9.0f} {row['rotation_deg']:>7.2f}  "
               f"{','.join(row['poorly_excited']) or '-'}")
     for name, msg in failed.items():
         print(f"{name:<10} not calibrated: {msg}")

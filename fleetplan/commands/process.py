@@ -350,7 +350,7 @@ def _summary_lines(run, results, rows, coverage, report):
         lines.append(f"{n}: {v['nav_model']} nav; " + ("; ".join(bits) if bits else "all streams complete"))
     for c in report["calibration"]:
         lines.append(f"{c['vehicle']}: calibration residual {c['residual_nT']:.1f} nT, swing {c['swing_nT']:.1f} nT "
-                     f"(raw {c['raw_swing_nT']:.0f} nT)")
+                     f"(raw {c['raw_swing_nT']:.0f} nT; 10-deg bin means with noise {c.get('swing_binned_nT', float('nan')):.1f} nT)")
     lines.append(f"coverage {coverage:.1%} of {report['grid_points']} grid points within tolerance")
     return lines
 
