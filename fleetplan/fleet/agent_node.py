@@ -91,6 +91,44 @@ def staging_for(plan, name: str, helm):
     return m.LegStaging(helm)
 
 
+def mission_declination_deg(msg: dict, plan) -> float:
+    """The site's declination as the (signed) mission states it; the geomagnetic model only
+    for a mission without it (IGRF through ppigrf pulls in pandas: ~0.4 s of a vehicle's CPU)."""
+    d = msg.get("declination_deg")
+    if isinstance(d, (int, float)) and not isinstance(d, bool) and math.isfinite(d) and -180.0 <= d <= 180.0:
+        return float(d)
+    if d is not None:
+        raise messages.BadMessage("fleetplan.mission/1: 'declination_deg' must be degrees in [-180, 180]")
+    from fleetplan.geomag import declination_deg
+    return float(declination_deg(plan.origin.lat, plan.origin.lon, plan.epoch))
+
+
+def nav_config_for(plan, vehicle, sound_speed_mps: float, declination: float):
+    """The onboard filter's configuration as `fleetplan.dryrun.nav_config` gives it, with the
+    declination supplied (the dry-run module imports the geomagnetic model and its pandas)."""
+    from fleetplan.nav.onboard import OnboardConfig
+
+    w0 = vehicle.waypoints[0]
+    return OnboardConfig(declination_deg=declination, sound_speed_mps=float(sound_speed_mps),
+                         initial_north_m=w0.north, initial_east_m=w0.east)
+
+
+def ship_transponders_of(plan) -> tuple[tuple[str, float, float, float], ...]:
+    """As `fleetplan.dryrun.ship_transponders` (kept in step: the in-process dry run uses that)."""
+    return tuple((str(tp["id"]), float(tp["x"]), float(tp["y"]), float(tp.get("z", 2.0)))
+                 for tp in plan.ship.get("transponders", ()))
+
+
+def preload() -> None:
+    """Import what loading a mission needs, at start-up, so the first mission's acknowledgement
+    does not wait on imports (~0.1 s on a loaded core)."""
+    import behaviors  # noqa: F401
+    import fleetplan.agent.agent  # noqa: F401
+    import fleetplan.agent.mission  # noqa: F401
+    import fleetplan.nav.onboard  # noqa: F401
+    import fleetplan.plan  # noqa: F401
+
+
 def helm_from_text(plan, name: str, text: str):
     """The helm of a delivered `.bhv` text, with the limits `mission_helm` gives it."""
     from behaviors import Domain, load_helm, parse_bhv
@@ -139,11 +177,7 @@ class AgentNode:
         self._next_nav = -math.inf
         self._next_status = -math.inf
         self._scratch = Path(tempfile.mkdtemp(prefix=f"fleetplan-{name}-"))
-        # imported before any mission comes (the geomagnetic model pulls in pandas: half a second)
-        import fleetplan.agent.agent  # noqa: F401
-        import fleetplan.agent.mission  # noqa: F401
-        import fleetplan.dryrun  # noqa: F401
-        import behaviors  # noqa: F401
+        preload()   # before any mission comes; not the geomagnetic model (the mission carries it)
         self.session = open_session(mode=mode, connect=connect, config_file=config_file)
         s = self.session
         if sim:
@@ -223,7 +257,6 @@ class AgentNode:
 
     def _load(self, msg: dict) -> None:
         from fleetplan.agent.agent import Agent, AgentConfig
-        from fleetplan.dryrun import nav_config
 
         if "plan" not in msg or not isinstance(msg["plan"], dict):
             raise messages.BadMessage("fleetplan.mission/1: 'plan' (the plan flown) is needed")
@@ -231,6 +264,7 @@ class AgentNode:
         names = [v.name for v in plan.vehicles]
         if self.name not in names:
             raise Rejected(f"the plan has no vehicle '{self.name}'")
+        declination = mission_declination_deg(msg, plan)
         helm = helm_from_text(plan, self.name, msg["bhv"])
         if self.sim:
             self._fetch_sim_config()
@@ -244,11 +278,11 @@ class AgentNode:
         # launch waits for the dispatcher's DEPLOY (a synchronised start), then keeps the plan's time
         acfg = replace(base, deploy_time_s=math.inf)
         try:      # as the in-process dry run configures it (the ship's transponders, for ranging)
-            from fleetplan.dryrun import ship_transponders
-            acfg = replace(acfg, ship_transponders=ship_transponders(plan))
-        except (ImportError, TypeError):
+            acfg = replace(acfg, ship_transponders=ship_transponders_of(plan))
+        except TypeError:
             pass
-        self.agent = Agent(self.name, helm, QueueDriver(self.name), self.clock, nav=nav_config(plan, world, vp),
+        self.agent = Agent(self.name, helm, QueueDriver(self.name), self.clock,
+                           nav=nav_config_for(plan, vp, world.c_assumed, declination),
                            config=acfg, origin=plan.origin, staging=staging_for(plan, self.name, helm))
         # the whole plan (for re-timing aboard) comes next, checked against this digest
         self.plan = self.plan0 = None

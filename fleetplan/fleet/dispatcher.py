@@ -163,6 +163,13 @@ class Dispatcher:
         self._plan_bytes = json.dumps(self._plan_doc, separators=(",", ":")).encode()
         self._plan_sha = hashlib.sha256(self._plan_bytes).hexdigest()
         self._decl.append(s.declare_queryable(keys.dispatcher(fleet, "plan"), self._on_plan_query))
+        # what every mission carries is derived now, not while the fleet waits for its missions
+        try:
+            self._declination_deg()
+            for n in self.names:
+                self._mission_text(n)
+        except Exception:        # noqa: BLE001 — a plan that cannot make missions fails in deliver()
+            self._decl_deg = None
 
     # -- time and events ----------------------------------------------------------------------
     def now(self) -> float:
@@ -274,11 +281,31 @@ class Dispatcher:
 
     # -- missions -------------------------------------------------------------------------------
     def mission_message(self, name: str) -> dict:
-        from fleetplan.agent.mission import mission_bhv
         return {"schema": "fleetplan.mission/1", "vehicle": name, "plan_id": self.plan_id,
-                "bhv": mission_bhv(self.plan0, name), "epoch": self.plan0.epoch.isoformat(),
+                "bhv": self._mission_text(name), "epoch": self.plan0.epoch.isoformat(),
                 "origin": {"lat": self.plan0.origin.lat, "lon": self.plan0.origin.lon},
-                "plan": brief_plan(self._plan_doc, name), "plan_sha256": self._plan_sha}
+                "plan": brief_plan(self._plan_doc, name), "plan_sha256": self._plan_sha,
+                # derived once here, so no agent process has to load and evaluate IGRF (~0.4 s)
+                "declination_deg": self._declination_deg()}
+
+    def _mission_text(self, name: str) -> str:
+        """The vehicle's `.bhv` text, generated once per plan (~4 ms a vehicle, on every delivery
+        attempt otherwise)."""
+        from fleetplan.agent.mission import mission_bhv
+
+        cache = getattr(self, "_texts", None)
+        if cache is None or cache[0] is not self.plan0:
+            cache = self._texts = (self.plan0, {})
+        if name not in cache[1]:
+            cache[1][name] = mission_bhv(self.plan0, name)
+        return cache[1][name]
+
+    def _declination_deg(self) -> float:
+        if getattr(self, "_decl_deg", None) is None:
+            from fleetplan.geomag import declination_deg
+            p = self.plan0
+            self._decl_deg = float(declination_deg(p.origin.lat, p.origin.lon, p.epoch))
+        return self._decl_deg
 
     def wait_alive(self, timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s
