@@ -35,6 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize
 
+from fleetplan.attitude import body_to_ned
+
 
 @dataclass(frozen=True, eq=False)
 class MagCalibration:
@@ -192,19 +194,8 @@ def wahba(calibrated: np.ndarray, expected: np.ndarray) -> np.ndarray:
 
 def body_field(field_ned: np.ndarray, roll_deg, pitch_deg, heading_deg) -> np.ndarray:
     """The Earth field (NED, per sample (n,3) or one vector) seen in the body frame."""
-    phi, th, psi = (np.radians(np.asarray(a, float)) for a in (roll_deg, pitch_deg, heading_deg))
-    cf, sf, ct, st, cp, sp = np.cos(phi), np.sin(phi), np.cos(th), np.sin(th), np.cos(psi), np.sin(psi)
-    R = np.empty(phi.shape + (3, 3))
-    R[..., 0, 0] = cp * ct
-    R[..., 0, 1] = -sp * cf + cp * st * sf
-    R[..., 0, 2] = sp * sf + cp * st * cf
-    R[..., 1, 0] = sp * ct
-    R[..., 1, 1] = cp * cf + sp * st * sf
-    R[..., 1, 2] = -cp * sf + sp * st * cf
-    R[..., 2, 0] = -st
-    R[..., 2, 1] = ct * sf
-    R[..., 2, 2] = ct * cf
-    f = np.broadcast_to(np.asarray(field_ned, float), phi.shape + (3,))
+    R = body_to_ned(*(np.radians(np.asarray(a, float)) for a in (roll_deg, pitch_deg, heading_deg)))
+    f = np.broadcast_to(np.asarray(field_ned, float), R.shape[:-1])
     return np.einsum("nji,nj->ni", R, f)
 
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fleetplan.attitude import body_to_ned
 from fleetplan.errors import UserError
 
 MU0_4PI_NT = 100.0   # mu0/(4 pi) in nT * m^3 / (A m^2)
@@ -56,13 +57,7 @@ def rot_z(heading_rad: np.ndarray) -> np.ndarray:
 
 def rot_body_to_ned(roll, pitch, yaw) -> np.ndarray:
     """(M,3,3) ZYX Euler rotation body -> NED (eq. 26's R_a)."""
-    cf, sf = np.cos(roll), np.sin(roll)
-    ct, st = np.cos(pitch), np.sin(pitch)
-    cp, sp = np.cos(yaw), np.sin(yaw)
-    return np.stack([
-        np.stack([cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * st * cf], -1),
-        np.stack([sp * ct, cp * cf + sp * st * sf, -cp * sf + sp * st * cf], -1),
-        np.stack([-st, ct * sf, ct * cf], -1)], -2)
+    return body_to_ned(roll, pitch, yaw)
 
 
 def ned_to_body(roll, pitch, yaw, v: np.ndarray) -> np.ndarray:

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fleetplan.attitude import body_to_ned
 from fleetplan.csvio import write_csv
 from fleetplan.geodesy import Origin
 from fleetplan.geomag import earth_field_ned, declination_deg
@@ -146,18 +147,7 @@ def _append(out, t, n, e, psi, r):
 
 def rot_nb(phi, theta, psi):
     """Body -> NED rotation matrices, (n, 3, 3)."""
-    cf, sf, ct, st, cp, sp = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)
-    R = np.empty(np.shape(phi) + (3, 3))
-    R[..., 0, 0] = cp * ct
-    R[..., 0, 1] = -sp * cf + cp * st * sf
-    R[..., 0, 2] = sp * sf + cp * st * cf
-    R[..., 1, 0] = sp * ct
-    R[..., 1, 1] = cp * cf + sp * st * sf
-    R[..., 1, 2] = -cp * sf + sp * st * cf
-    R[..., 2, 0] = -st
-    R[..., 2, 1] = ct * sf
-    R[..., 2, 2] = ct * cf
-    return R
+    return body_to_ned(phi, theta, psi)
 
 
 def earth_field() -> np.ndarray:
