@@ -6,6 +6,7 @@ tighter turns, and the bundled survey spec cut down to three lanes and no calibr
 
 from __future__ import annotations
 
+import contextlib
 import re
 import socket
 from pathlib import Path
@@ -49,3 +50,28 @@ def plan_small(directory: Path) -> Path:
     out = directory / "plan"
     plan_to_directory(track, survey, out, optimise=False)
     return out
+
+
+@contextlib.contextmanager
+def live_fleet(plan_dir: Path, key: bytes, fleet: str = "alpha"):
+    """A router, one client-mode agent per vehicle and a client-mode dispatcher on loopback,
+    everyone's clock a minute before the first pass (the plan's epoch is in the past)."""
+    from fleetplan.bus.session import open_session
+    from fleetplan.clock import SimClock
+    from fleetplan.fleet.agent_node import AgentNode
+    from fleetplan.fleet.dispatcher import Dispatcher
+    from fleetplan.plan import read_plan
+
+    ep = free_endpoint()
+    router = open_session(mode="router", listen=[ep])
+    plan = read_plan(plan_dir)
+    clock = SimClock(plan.passes[0].t_gate - 60.0)
+    agents = [AgentNode(v.name, fleet, key, connect=[ep], clock=clock) for v in plan.vehicles]
+    d = Dispatcher(plan, fleet, key, connect=[ep], terminal=False, clock=clock)
+    try:
+        yield ep, plan, agents, d
+    finally:
+        d.close()
+        for a in agents:
+            a.close()
+        router.close()

@@ -11,11 +11,7 @@ import pytest
 from fleetplan.bus import keys, messages
 from fleetplan.bus.auth import Signer
 from fleetplan.bus.session import open_session
-from fleetplan.clock import SimClock
-from fleetplan.fleet.agent_node import AgentNode
-from fleetplan.fleet.dispatcher import Dispatcher
-from fleetplan.plan import read_plan
-from tests.fleet_fixtures import free_endpoint, plan_small
+from tests.fleet_fixtures import live_fleet, plan_small
 
 KEY = bytes(range(32))
 OTHER_KEY = bytes(range(1, 33))
@@ -29,18 +25,8 @@ def plan_dir(tmp_path_factory):
 @pytest.fixture()
 def fleet(plan_dir):
     """A router, one client-mode agent per vehicle and a client-mode dispatcher."""
-    ep = free_endpoint()
-    router = open_session(mode="router", listen=[ep])
-    plan = read_plan(plan_dir)
-    # everyone's clock before the first pass (the plan's epoch is in the past)
-    clock = SimClock(plan.passes[0].t_gate - 60.0)
-    agents = [AgentNode(v.name, "alpha", KEY, connect=[ep], clock=clock) for v in plan.vehicles]
-    d = Dispatcher(plan, "alpha", KEY, connect=[ep], terminal=False, clock=clock)
-    yield ep, plan, agents, d
-    d.close()
-    for a in agents:
-        a.close()
-    router.close()
+    with live_fleet(plan_dir, KEY) as f:
+        yield f
 
 
 def _wait(cond, timeout_s=5.0):
