@@ -36,7 +36,7 @@ from fleetplan.bus.session import open_session
 from fleetplan.clock import SimClock
 from fleetplan.fleet import compact
 from fleetplan.fleet.retiming import apply_retime
-from fleetplan.fleet.wire import Tally, dumps, payload_bytes, plan_from_dict, received
+from fleetplan.fleet.wire import Tally, dumps, payload_bytes, plan_from_dict
 from fleetplan.vehicle_io import Actuators, SensorReading
 
 NAV_PERIOD_S = 1.0
@@ -210,8 +210,11 @@ class AgentNode:
         return time.time() - parse_epoch(str(epoch)).timestamp()
 
     def _on_clock(self, sample) -> None:
-        msg = received(sample, "fleetplan.clock/1", self.tally, None)
-        if msg is None:
+        try:
+            msg = json.loads(payload_bytes(sample))
+            messages.validate(msg, expect="fleetplan.clock/1")
+        except (ValueError, messages.BadMessage) as exc:
+            self.tally.add("malformed", str(exc), sample.key_expr, None)
             return
         with self.lock:
             if self.agent is None or self.state in ("waiting", "ready"):

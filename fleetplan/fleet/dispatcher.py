@@ -39,7 +39,7 @@ from fleetplan.bus.auth import Rejected, Signer, Verifier
 from fleetplan.bus.session import open_session
 from fleetplan.fleet import compact
 from fleetplan.fleet.retiming import apply_retime, run_in_start
-from fleetplan.fleet.wire import Tally, dumps, payload_bytes, received
+from fleetplan.fleet.wire import Tally, dumps, payload_bytes
 
 SENDER = "dispatcher"
 SILENT_S = 15.0
@@ -189,16 +189,21 @@ class Dispatcher:
 
     # -- subscriptions --------------------------------------------------------------------------
     def _on_clock(self, sample) -> None:
-        msg = received(sample, "fleetplan.clock/1", self.tally, None)
-        if msg is None:
+        try:
+            msg = json.loads(payload_bytes(sample))
+            messages.validate(msg, expect="fleetplan.clock/1")
+        except (ValueError, messages.BadMessage) as exc:
+            self.tally.add("malformed", str(exc), sample.key_expr, None)
             return
         with self.lock:
             if not self.deployed:
                 self.t = max(self.t, float(msg["t"]))
 
     def _on_nav(self, sample) -> None:
-        msg = received(sample, "fleetplan.nav/1", self.tally, self.now())
-        if msg is None:
+        try:
+            msg = messages.validate(json.loads(payload_bytes(sample)), expect="fleetplan.nav/1")
+        except (ValueError, messages.BadMessage) as exc:
+            self.tally.add("malformed", str(exc), sample.key_expr, self.now())
             return
         name = keys.name_from_key(str(sample.key_expr))
         if name != msg["name"] or name not in self.names:
@@ -211,15 +216,19 @@ class Dispatcher:
                 self.event(f"{name} rejoined (reports again)", vehicle=name)
 
     def _on_status(self, sample) -> None:
-        msg = received(sample, "fleetplan.status/1", self.tally, self.now())
-        if msg is None:
+        try:
+            msg = messages.validate(json.loads(payload_bytes(sample)), expect="fleetplan.status/1")
+        except (ValueError, messages.BadMessage) as exc:
+            self.tally.add("malformed", str(exc), sample.key_expr, self.now())
             return
         with self.lock:
             self.status[msg["name"]] = msg
 
     def _on_ship(self, sample) -> None:
-        msg = received(sample, "fleetplan.shipnav/1", self.tally, self.now())
-        if msg is None:
+        try:
+            msg = messages.validate(json.loads(payload_bytes(sample)), expect="fleetplan.shipnav/1")
+        except (ValueError, messages.BadMessage) as exc:
+            self.tally.add("malformed", str(exc), sample.key_expr, self.now())
             return
         with self.lock:
             self._ship_rows.append(msg)

@@ -62,15 +62,6 @@ def parse(payload: bytes, expect: str | None = None) -> dict:
     return messages.validate(msg, expect=expect)
 
 
-def received(sample, expect: str, tally: Tally, t: float | None) -> dict | None:
-    """A sample's validated message, or None after counting it as malformed (never raises)."""
-    try:
-        return parse(payload_bytes(sample), expect)
-    except messages.BadMessage as exc:
-        tally.add("malformed", str(exc), sample.key_expr, t)
-        return None
-
-
 def authenticated(verifier: Verifier, payload: bytes, now: float, *, senders: set[str],
                   expect: str) -> dict:
     """Verify then validate: `Rejected` (auth) or `messages.BadMessage` (shape)."""
