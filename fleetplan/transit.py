@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fleetplan.dubins import mod2pi, words
+
 SAGITTA_M = 0.25
 MAX_STEP_RAD = math.radians(15.0)
 TWO_PI = 2.0 * math.pi
@@ -77,46 +79,6 @@ def path_end(p: Pose, segs: Sequence[Segment]) -> Pose:
 
 # ----------------------------------------------------------------------------- Dubins
 
-def _mod2pi(a: float) -> float:
-    return a % TWO_PI
-
-
-def _dubins_words(alpha: float, beta: float, d: float):
-    """Normalised (t, p, q) for each word, in the math frame (left = counter-clockwise)."""
-    sa, sb, ca, cb = math.sin(alpha), math.sin(beta), math.cos(alpha), math.cos(beta)
-    cab = math.cos(alpha - beta)
-    out = {}
-    p2 = 2 + d * d - 2 * cab + 2 * d * (sa - sb)
-    if p2 >= 0:
-        tmp = math.atan2(cb - ca, d + sa - sb)
-        out["LSL"] = (_mod2pi(-alpha + tmp), math.sqrt(p2), _mod2pi(beta - tmp))
-    p2 = 2 + d * d - 2 * cab + 2 * d * (sb - sa)
-    if p2 >= 0:
-        tmp = math.atan2(ca - cb, d - sa + sb)
-        out["RSR"] = (_mod2pi(alpha - tmp), math.sqrt(p2), _mod2pi(-beta + tmp))
-    p2 = -2 + d * d + 2 * cab + 2 * d * (sa + sb)
-    if p2 >= 0:
-        p = math.sqrt(p2)
-        tmp = math.atan2(-ca - cb, d + sa + sb) - math.atan2(-2.0, p)
-        out["LSR"] = (_mod2pi(-alpha + tmp), p, _mod2pi(-_mod2pi(beta) + tmp))
-    p2 = d * d - 2 + 2 * cab - 2 * d * (sa + sb)
-    if p2 >= 0:
-        p = math.sqrt(p2)
-        tmp = math.atan2(ca + cb, d - sa - sb) - math.atan2(2.0, p)
-        out["RSL"] = (_mod2pi(alpha - tmp), p, _mod2pi(beta - tmp))
-    tmp = (6.0 - d * d + 2 * cab + 2 * d * (sa - sb)) / 8.0
-    if abs(tmp) <= 1:
-        p = _mod2pi(TWO_PI - math.acos(tmp))
-        t = _mod2pi(alpha - math.atan2(ca - cb, d - sa + sb) + p / 2.0)
-        out["RLR"] = (t, p, _mod2pi(alpha - beta - t + p))
-    tmp = (6.0 - d * d + 2 * cab + 2 * d * (-sa + sb)) / 8.0
-    if abs(tmp) <= 1:
-        p = _mod2pi(TWO_PI - math.acos(tmp))
-        t = _mod2pi(-alpha + math.atan2(-ca + cb, d + sa - sb) + p / 2.0)
-        out["LRL"] = (t, p, _mod2pi(beta - alpha - t + p))
-    return out
-
-
 def dubins(a: Pose, b: Pose, r: float) -> list[list[Segment]]:
     """Every Dubins path from pose a to pose b with turn radius r, shortest first.
 
@@ -129,9 +91,9 @@ def dubins(a: Pose, b: Pose, r: float) -> list[list[Segment]]:
     d = D / r
     th = math.atan2(dy, dx) if D > 1e-12 else 0.0
     yaw_a, yaw_b = math.pi / 2 - a.theta, math.pi / 2 - b.theta
-    alpha, beta = _mod2pi(yaw_a - th), _mod2pi(yaw_b - th)
+    alpha, beta = mod2pi(yaw_a - th), mod2pi(yaw_b - th)
     cands = []
-    for word, (t, p, q) in _dubins_words(alpha, beta, d).items():
+    for word, (t, p, q) in words(alpha, beta, d):
         segs = []
         for kind, length in zip(word, (t, p, q)):
             L = length * r

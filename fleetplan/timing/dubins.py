@@ -14,11 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fleetplan.dubins import mod2pi as _mod2pi
+from fleetplan.dubins import words as _candidates
+
 TWO_PI = 2.0 * math.pi
-
-
-def _mod2pi(a: float) -> float:
-    return a - TWO_PI * math.floor(a / TWO_PI)
 
 
 @dataclass(frozen=True)
@@ -96,42 +95,6 @@ class DubinsPath:
         return x, y, th
 
 
-def _candidates(alpha: float, beta: float, d: float):
-    """(word, (t, p, q)) for each Dubins word that exists (normalised: radius 1)."""
-    sa, sb, ca, cb = math.sin(alpha), math.sin(beta), math.cos(alpha), math.cos(beta)
-    cab = math.cos(alpha - beta)
-    out = []
-    p2 = 2 + d * d - 2 * cab + 2 * d * (sa - sb)
-    if p2 >= 0:
-        tmp = math.atan2(cb - ca, d + sa - sb)
-        out.append(("LSL", (_mod2pi(-alpha + tmp), math.sqrt(p2), _mod2pi(beta - tmp))))
-    p2 = 2 + d * d - 2 * cab + 2 * d * (sb - sa)
-    if p2 >= 0:
-        tmp = math.atan2(ca - cb, d - sa + sb)
-        out.append(("RSR", (_mod2pi(alpha - tmp), math.sqrt(p2), _mod2pi(-beta + tmp))))
-    p2 = -2 + d * d + 2 * cab + 2 * d * (sa + sb)
-    if p2 >= 0:
-        p = math.sqrt(p2)
-        tmp = math.atan2(-ca - cb, d + sa + sb) - math.atan2(-2.0, p)
-        out.append(("LSR", (_mod2pi(-alpha + tmp), p, _mod2pi(-beta + tmp))))
-    p2 = -2 + d * d + 2 * cab - 2 * d * (sa + sb)
-    if p2 >= 0:
-        p = math.sqrt(p2)
-        tmp = math.atan2(ca + cb, d - sa - sb) - math.atan2(2.0, p)
-        out.append(("RSL", (_mod2pi(alpha - tmp), p, _mod2pi(beta - tmp))))
-    tmp = (6 - d * d + 2 * cab + 2 * d * (sa - sb)) / 8
-    if abs(tmp) <= 1:
-        p = _mod2pi(TWO_PI - math.acos(tmp))
-        t = _mod2pi(alpha - math.atan2(ca - cb, d - sa + sb) + p / 2)
-        out.append(("RLR", (t, p, _mod2pi(alpha - beta - t + p))))
-    tmp = (6 - d * d + 2 * cab + 2 * d * (sb - sa)) / 8
-    if abs(tmp) <= 1:
-        p = _mod2pi(TWO_PI - math.acos(tmp))
-        t = _mod2pi(-alpha - math.atan2(ca - cb, d + sa - sb) + p / 2)
-        out.append(("LRL", (t, p, _mod2pi(beta - alpha - t + p))))
-    return out
-
-
 def all_paths(start: tuple[float, float, float], end: tuple[float, float, float],
               radius_m: float) -> list[DubinsPath]:
     """Every Dubins word that really joins the poses, shortest first."""
@@ -158,26 +121,10 @@ def shortest_path(start: tuple[float, float, float], end: tuple[float, float, fl
     Every candidate word is integrated and kept only if it really ends at `end`, so the answer
     is checked, not trusted to the closed-form algebra.
     """
-    x0, y0, th0 = start
-    x1, y1, th1 = end
-    dx, dy = x1 - x0, y1 - y0
-    d = math.hypot(dx, dy) / radius_m
-    phi = math.atan2(dy, dx) if d > 1e-12 else 0.0
-    alpha, beta = _mod2pi(th0 - phi), _mod2pi(th1 - phi)
-    best = None
-    tol = 1e-6 * max(1.0, radius_m)
-    for word, params in _candidates(alpha, beta, d):
-        path = DubinsPath(start, word, params, radius_m)
-        ex, ey, eth = path.end_pose()
-        if math.hypot(ex - x1, ey - y1) > tol + 1e-6 * math.hypot(dx, dy):
-            continue
-        if abs(math.remainder(eth - th1, TWO_PI)) > 1e-6:
-            continue
-        if best is None or path.length_m < best.length_m:
-            best = path
-    if best is None:  # pragma: no cover - the six words always cover the plane
+    paths = all_paths(start, end, radius_m)
+    if not paths:  # pragma: no cover - the six words always cover the plane
         raise ArithmeticError("no Dubins word connects the poses")
-    return best
+    return paths[0]
 
 
 def polyline_length(points: np.ndarray) -> float:
