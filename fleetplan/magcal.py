@@ -126,9 +126,10 @@ def find_circle(t: np.ndarray, heading_deg: np.ndarray, depth_t: np.ndarray | No
                     d = depth_m[sel]
                     if np.median(d) < min_depth_m or np.ptp(d) > 2 * depth_tolerance_m:
                         continue
-            # one way: the sweep must be (nearly) monotonic
-            dpsi = np.diff(psi[i:j + 1])
-            if abs(dpsi.sum()) < 0.9 * np.abs(dpsi).sum():
+            # one way: the sweep must be (nearly) monotonic, judged on ~2 s steps so that a
+            # compass's sample-to-sample noise or a yaw wobble does not read as turning back
+            dpsi = np.diff(psi[i:j + 1:2 * step])
+            if dpsi.size < 3 or abs(dpsi.sum()) < 0.9 * np.abs(dpsi).sum():
                 continue
             if best is None or t[j] - t[i] < best[1] - best[0] - 1e-9:
                 best = (t[i], t[j], i, j, hi)

@@ -94,3 +94,47 @@ def test_a_lone_vehicles_loiter_is_a_rendezvous_at_the_next_legs_start_and_time(
     end = loiter.waypoints[-1]
     assert math.isclose(rv[0].arrival_time, end.t, abs_tol=0.01)
     assert math.isclose(rv[0].point[0], end.east, abs_tol=0.01) and math.isclose(rv[0].point[1], end.north, abs_tol=0.01)
+
+
+def _with_calibration_circles(plan, radius0_m: float = 16.0, spacing_m: float = 3.0):
+    """The short plan with a one-turn calibration circle first, concentric per vehicle (as the
+    planner makes them: the formation circles as a rigid body, lanes a spacing apart)."""
+    from dataclasses import replace
+
+    vehicles = []
+    for k, vp in enumerate(plan.vehicles):
+        r = radius0_m + spacing_m * k
+        w0 = vp.waypoints[0]
+        circle = []
+        for i in range(13):
+            a = 2 * math.pi * i / 12
+            circle.append(replace(w0, t=i * (2 * math.pi * r / 12) / 1.5, north=w0.north - r + r * math.cos(a),
+                                  east=r * math.sin(a), leg="calibrate", pass_index=None, lane=None))
+        t_shift = circle[-1].t + 1.0
+        rest = [replace(w, t=w.t + t_shift) for w in vp.waypoints]
+        vehicles.append(replace(vp, waypoints=tuple(circle + rest)))
+    return replace(plan, vehicles=tuple(vehicles))
+
+
+def test_collision_avoidance_is_off_on_the_formations_concentric_calibration_circles():
+    # a neighbour on the next circle, 3 m inboard and extrapolated straight while it turns, looks
+    # like a collision course; steering away from it broke the circle (heading sweeps not one way)
+    plan = _with_calibration_circles(short_plan())
+    helm, text = mission_helm(plan, "auv2")
+    assert "BHV_CalibrationCircle" in text
+    helm.post("DEPLOY", True)
+    r = 19.0
+    helm.bb.time_s = 0.0
+    helm.bb.post("NAV_X", 0.0)
+    helm.bb.post("NAV_Y", plan.vehicle("auv2").waypoints[0].north)
+    for var, val in (("NAV_DEPTH", 4.0), ("NAV_HEADING", 90.0), ("NAV_SPEED", 1.5)):
+        helm.bb.post(var, val)
+    decision = None
+    for k in range(6):
+        t = 0.5 * k
+        n0 = plan.vehicle("auv2").waypoints[0].north
+        helm.bb.set_contact("auv1", 0.5, n0 - 3.0, 60.0, 1.5, 4.0, time_s=t)    # inboard, closing
+        decision = helm.step(t)
+    assert decision.states["avoid"] == "idle"                    # no objective from the neighbour
+    assert decision.states["leg001_calibrate"] == "active"       # the circle alone steers
+    assert str(helm.bb.get("IN_FORMATION")).lower() == "true"

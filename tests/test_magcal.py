@@ -31,6 +31,18 @@ def test_the_calibration_circle_is_found_from_the_heading_record(vehicle):
     assert span[0] < 5.0 and 35.0 < span[1] <= circle_end + 15.0
 
 
+def test_a_circle_is_found_through_a_noisy_compass():
+    # a real fluxgate compass at 10 Hz jitters by degrees from sample to sample while the
+    # vehicle turns at 6 deg/s: the turn is one way at the scale of seconds, not of samples
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 120.0, 0.1)
+    truth = 40.0 + np.clip(t - 20.0, 0.0, 70.0) * 6.0            # straight, one 420 deg turn, straight
+    noisy = (truth + rng.normal(0.0, 2.0, t.size)) % 360.0
+    span = magcal.find_circle(t, noisy, t, np.full(t.size, 8.0))
+    assert span is not None
+    assert 15.0 < span[0] < 25.0 and 75.0 < span[1] < 95.0
+
+
 def test_heading_swing_over_the_circle_is_under_25_nT(vehicle):
     log, _, ref = vehicle
     cal = magcal.calibrate_log(log, reference=ref)

@@ -224,6 +224,7 @@ def mission_bhv(plan: Plan, vehicle: str, opts: MissionOptions = MissionOptions(
            "initialize LEG = 1",
            "initialize MISSION = pending",
            "initialize IN_LANE = false",
+           "initialize IN_FORMATION = false",
            ""]
     for leg in legs:
         last = leg.index == len(legs)
@@ -250,8 +251,10 @@ def mission_bhv(plan: Plan, vehicle: str, opts: MissionOptions = MissionOptions(
             body = [f"center = {_fmt(cx)},{_fmt(cy)}", f"radius = {_fmt(r)}",
                     f"speed = {_fmt(leg.waypoints[0].speed)}", f"depth = {_fmt(depth)}",
                     "turns = 1", f"clockwise = {'true' if cw else 'false'}",
-                    f"lead = {_fmt(min(opts.lead_m, r))}", f"tolerance = {_fmt(max(2.0, 0.25 * r))}"]
-            out += _behavior("BHV_CalibrationCircle", f"leg{leg.index:03d}_calibrate", cond, [end], body)
+                    f"lead = {_fmt(min(opts.lead_m, r))}", f"tolerance = {_fmt(max(2.0, 0.25 * r))}",
+                    "runflag = IN_FORMATION = true"]
+            out += _behavior("BHV_CalibrationCircle", f"leg{leg.index:03d}_calibrate", cond,
+                             [end, "IN_FORMATION = false"], body)
             continue
         nxt = legs[leg.index] if not last else None
         if leg.kind == "loiter" and single and nxt is not None:
@@ -285,11 +288,12 @@ def mission_bhv(plan: Plan, vehicle: str, opts: MissionOptions = MissionOptions(
     if opts.avoid and len(plan.vehicles) > 1:
         lo = opts.avoid_min_cpa_m if opts.avoid_min_cpa_m is not None else 0.5 * sep
         hi = opts.avoid_max_cpa_m if opts.avoid_max_cpa_m is not None else sep
-        # not on the lanes: there the formation's geometry keeps the vehicles apart (parallel
-        # lanes a lane spacing apart), and avoidance steering on neighbours' reports, seconds
-        # old, would only push a vehicle off its lane
+        # not on the lanes nor on the calibration circles: there the formation's geometry keeps
+        # the vehicles apart (parallel lanes, concentric circles a lane spacing apart), and
+        # avoidance on neighbours' reports, seconds old and extrapolated straight while they
+        # turn, would only push a vehicle off its lane or break its circle
         out += _behavior("BHV_AvoidCollision", "avoid", ["DEPLOY = true", "MISSION != complete",
-                                                         "IN_LANE = false"], [],
+                                                         "IN_LANE = false", "IN_FORMATION = false"], [],
                          [f"min_util_cpa_dist = {_fmt(lo)}", f"max_util_cpa_dist = {_fmt(hi)}",
                           f"pwt_inner_dist = {_fmt(2 * hi)}", f"pwt_outer_dist = {_fmt(4 * hi)}",
                           f"completed_dist = {_fmt(8 * hi)}", "pwt_grade = linear", "time_on_leg = 15"],
