@@ -103,6 +103,23 @@ def _segment_distance(px, py, ax, ay, bx, by) -> np.ndarray:
     return np.hypot(px - (ax + u * dx), py - (ay + u * dy))
 
 
+def _pass_run(in_extent: np.ndarray, y: np.ndarray, lane_y: np.ndarray) -> np.ndarray:
+    """The one run of consecutive samples inside the grid's x extent that is the pass itself.
+
+    Within the window around a pass the vehicle's ship-frame x may also sweep the extent while
+    it transits or turns far off the lane (the ship moves, the vehicle doesn't follow it); those
+    runs are not track keeping. The pass is the run that keeps closest to the lane.
+    """
+    idx = np.flatnonzero(in_extent)
+    if idx.size == 0:
+        return in_extent
+    runs = np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1)
+    best = min(runs, key=lambda r: float(np.median(np.abs(y[r] - lane_y[r]))))
+    out = np.zeros_like(in_extent)
+    out[best] = True
+    return out
+
+
 def grid_metrics(plan: Plan, truth: dict[str, dict], ship: dict) -> dict:
     """Per vehicle: coverage, cross-track and depth on measure spans, per-point results."""
     pos_tol, dep_tol = tolerances(plan)
@@ -131,7 +148,8 @@ def grid_metrics(plan: Plan, truth: dict[str, dict], ship: dict) -> dict:
         rec["covered"] += int(ok.sum())
         # the lane over the grid's extent in x (the measure span), from the grid's own y(x)
         order = np.argsort(g[:, 0])
-        span = (xs >= g[:, 0].min()) & (xs <= g[:, 0].max())
+        span = _pass_run((xs >= g[:, 0].min()) & (xs <= g[:, 0].max()), ys,
+                         np.interp(xs, g[order, 0], g[order, 2]))
         lane_y = np.interp(xs[span], g[order, 0], g[order, 2])
         lane_d = np.interp(xs[span], g[order, 0], g[order, 3])
         cross = np.abs(ys[span] - lane_y)

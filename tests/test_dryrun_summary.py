@@ -76,3 +76,22 @@ def test_grid_crossing_interpolates_between_samples():
     y = np.array([0.0, 1.0, 2.0])
     found, yy, dd = grid_crossings(np.array([[0.0, 1.2]]), t, x, y, y * 0 + 4.0)
     assert found[0] and abs(yy[0] - 1.25) < 1e-12 and dd[0] == 4.0
+
+
+def test_track_keeping_counts_the_pass_not_a_transit_far_off_the_lane_that_the_ship_sweeps_past():
+    # before its pass the vehicle waits 80 m to starboard of the ship's track while the ship
+    # steams by: its ship-frame x sweeps the grid's extent there too, 80 m off every lane
+    plan = short_plan()
+    tr = plan.ship_track
+    truth = {}
+    for v in plan.vehicles:
+        on = _truth_along_plan(plan, v.name, east_offset=0.5)
+        t_wait = np.arange(on["t"][0] - 60.0, on["t"][0], 0.1)
+        n_wait = np.full_like(t_wait, np.interp(on["t"][0] - 30.0, tr.t, tr.north))
+        wait = {"t": t_wait, "north_m": n_wait, "east_m": np.full_like(t_wait, 80.0),
+                "depth_m": np.full_like(t_wait, on["depth_m"][0])}
+        truth[v.name] = {k: np.concatenate([wait.get(k, np.zeros_like(t_wait) + on[k][0]), on[k]]) for k in on}
+    s = _summary(plan, truth)
+    assert s["coverage"] == 1.0
+    assert abs(s["cross_track_m"]["mean"] - 0.5) < 1e-6
+    assert s["cross_track_within_1m"] == 1.0
