@@ -106,3 +106,32 @@ def test_message_older_than_the_replay_window_is_rejected():
         v.verify(signer.sign(messages.command("HOLD"), t=0.0), now=0.0)
     with pytest.raises(Rejected, match="replayed"):
         v.verify(old, now=0.0)
+
+
+def test_a_body_serialised_once_is_signed_afresh_on_each_delivery():
+    from fleetplan.bus.auth import body_bytes
+
+    signer = Signer(KEY, "alpha", "dispatcher")
+    body = body_bytes({"schema": "fleetplan.mission/1", "vehicle": "auv1", "bhv": "x" * 100_000})
+    v = Verifier(KEY, "alpha")
+    first, second = signer.sign_body(body, t=1.0), signer.sign_body(body, t=2.0)
+    assert v.verify(first, now=2.0)["auth"]["seq"] == 1
+    assert v.verify(second, now=2.0)["auth"]["seq"] == 2
+    assert json.loads(second)["bhv"] == "x" * 100_000          # readable without the key
+
+
+def test_any_changed_byte_outside_the_mac_is_rejected():
+    payload = Signer(KEY, "alpha", "dispatcher").sign(messages.command("HOLD", "auv2"), t=0.0)
+    for forged in (payload.replace(b'"auv2"', b'"auv3"'), payload.replace(b'"seq":1', b'"seq":2'),
+                   payload.replace(b'"t":0.0', b'"t":0.5'), payload.replace(b'{"schema"', b'{ "schema"')):
+        assert forged != payload
+        with pytest.raises(Rejected, match="bad mac"):
+            Verifier(KEY, "alpha").verify(forged, now=0.0)
+
+
+def test_mac_moved_inside_the_message_is_rejected():
+    payload = Signer(KEY, "alpha", "dispatcher").sign(messages.command("HOLD"), t=0.0)
+    msg = json.loads(payload)
+    moved = json.dumps({"auth": msg["auth"], **{k: v for k, v in msg.items() if k != "auth"}}).encode()
+    with pytest.raises(Rejected, match="unauthenticated"):
+        Verifier(KEY, "alpha").verify(moved, now=0.0)

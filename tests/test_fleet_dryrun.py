@@ -73,13 +73,23 @@ def late_run(plan_dir, tmp_path_factory):
     return box["summary"], out, seen, acks
 
 
-@pytest.mark.xfail(strict=False, reason="intermittent since 22:3x on 2026-12-14: the dispatcher logs the "
-                   "re-timings but summary.json's `retimed` comes back empty and coverage drops to 0.67 "
-                   "in some runs; under investigation (issue 8)")
 def test_ship_60_s_late_at_pass_2_is_absorbed_by_retiming(late_run):
     summary, _, _, _ = late_run
     assert summary["retimed"] and any(r["pass"] == 2 for r in summary["retimed"])
     assert summary["coverage"] >= 0.95
+
+
+def test_summary_retimings_are_those_the_vehicles_applied_as_behaviour_updates(late_run):
+    summary, out, _, _ = late_run
+    # the summary's record is the modem's (complete when it is written), the dispatcher's agrees
+    dispatched = json.loads((out / "dispatch.json").read_text())["retimed"]
+    assert [(r["pass"], r["delta_s"]) for r in summary["retimed"]] == [(r["pass"], r["delta_s"]) for r in dispatched]
+    for name, v in summary["vehicles"].items():
+        # a link may lose a frame; every vehicle took most in, each as updates, none by a rebuild
+        assert v["retimed"] >= len(summary["retimed"]) - 2, name
+        events = [e["event"] for e in json.loads((out / "vehicles" / name / "agent.json").read_text())["events"]]
+        applied = [e for e in events if e.startswith("re-timed:")]
+        assert applied and all("behaviours updated" in e for e in applied), name
 
 
 def test_rogue_abort_and_forged_mission_are_rejected_and_the_survey_completes(late_run):
@@ -134,3 +144,49 @@ def test_muted_vehicle_carries_on_and_rejoins(fault_run):
     nav = (out / "vehicles" / "auv3" / "nav.csv").read_text().splitlines()
     t_last = float(nav[-1].split(",")[0])
     assert t_last > 300.0                       # flew on through the silence
+
+
+@pytest.fixture(scope="module")
+def late_run_without_formation(plan_dir, tmp_path_factory):
+    """The same late-ship mission with formation keeping switched off in every agent."""
+    import os
+
+    out = tmp_path_factory.mktemp("late_noform") / "run"
+    old = os.environ.get("FLEETPLAN_FORMATION")
+    os.environ["FLEETPLAN_FORMATION"] = "off"
+    try:
+        summary = zenoh_dry_run(plan_dir, out, fleet="noform", faults=["ship-late:60@2"], picture=False,
+                                timeout_s=240)
+    finally:
+        if old is None:
+            os.environ.pop("FLEETPLAN_FORMATION", None)
+        else:
+            os.environ["FLEETPLAN_FORMATION"] = old
+    return summary, out
+
+
+def _line_spread_m(run_dir):
+    """Mean along-track spread of the line abreast over every pass's measured span (true tracks
+    against the plan as flown), in metres."""
+    import numpy as np
+
+    from fleetplan.fleet.collab import line_spread_m
+
+    plan = json.loads((run_dir / "plan.json").read_text())
+    tracks, planned = {}, {}
+    for v in plan["vehicles"]:
+        rows = [ln for ln in (run_dir / "vehicles" / v["name"] / "truth.csv").read_text().splitlines()
+                if not ln.startswith("#")]
+        d = np.genfromtxt(rows, delimiter=",", names=True)
+        tracks[v["name"]] = (d["t"], d["north_m"], d["east_m"])
+        planned[v["name"]] = tuple(np.array([w[k] for w in v["waypoints"]]) for k in ("t", "north", "east"))
+    return float(np.mean([line_spread_m(tracks, p["vehicle_heading_deg"], p["t_measure"], p["t_run_out"],
+                                        planned=planned) for p in plan["passes"]]))
+
+
+def test_formation_keeping_tightens_the_line_on_the_passes_without_losing_coverage(late_run,
+                                                                                  late_run_without_formation):
+    (on, out_on, _, _), (off, out_off) = late_run, late_run_without_formation
+    spread_on, spread_off = _line_spread_m(out_on), _line_spread_m(out_off)
+    assert spread_on < 0.85 * spread_off, (spread_on, spread_off)
+    assert on["coverage"] >= off["coverage"] and on["coverage"] >= 0.95

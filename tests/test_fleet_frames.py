@@ -86,3 +86,42 @@ def test_formation_trim_slows_the_vehicle_ahead_and_ignores_stale_or_distant_nei
     far = Report("auv9", 100.0, 0.0, 300.0, 0.0, 1.5)
     assert speed_trim(own, [stale, far], 0.0, 100.0) == 0.0
     assert lane_speed_update(1.5, -0.9, 0.8, 2.0) == "speed=0.800"
+
+
+def test_lane_trim_eases_the_vehicle_ahead_even_when_its_gate_timing_is_pinned_at_the_top_speed():
+    from fleetplan.fleet.collab import lane_demand_mps, lane_restore_update, lane_trim_update
+
+    # 40 m to the gate with 10 s left: the LaneRun alone asks for 4 m/s, above its 2 m/s limit
+    demand = lane_demand_mps(-40.0, 110.0, 100.0, 1.5)
+    assert demand == 4.0
+    assert lane_trim_update(demand, 0.8, 2.0, -0.2) == "speed=1.800 # speed_min=1.800 # speed_max=1.800"
+    # past the gate the nominal speed is the base; the trim never leaves the lane's limits
+    assert lane_demand_mps(5.0, 110.0, 120.0, 1.5) == 1.5
+    assert lane_trim_update(1.5, 0.8, 2.0, 0.2) == "speed=1.700 # speed_min=1.700 # speed_max=1.700"
+    assert lane_trim_update(0.5, 0.8, 2.0, -0.2) == "speed=0.800 # speed_min=0.800 # speed_max=0.800"
+    assert lane_restore_update(1.5, 0.8, 2.0) == "speed=1.500 # speed_min=0.800 # speed_max=2.000"
+
+
+def test_hold_parameters_keep_the_present_position_and_depth_and_orbit_under_way():
+    from fleetplan.fleet.hold import DEPTH, STATION, hold_behaviours, hold_params
+
+    ps = hold_params(12.5, -3.25, 7.3, orbit_radius_m=16.0, speed_mps=0.8)
+    assert ps[STATION]["station_pt"] == "12.50,-3.25" and ps[DEPTH]["depth"] == "7.30"
+    assert float(ps[STATION]["min_speed"]) > 0.0           # a torpedo vehicle cannot hover
+    assert hold_params(None, None, 2.0, orbit_radius_m=16.0, speed_mps=0.8)[STATION]["station_pt"] == \
+        "present_position"
+    station, depth = hold_behaviours(ps)
+    assert station.station == (12.5, -3.25) and depth.kind == "BHV_ConstantDepth"
+    assert [str(c) for c in station.conditions] == [str(c) for c in depth.conditions]
+
+
+def test_retime_of_command_reads_both_command_forms_and_ignores_others():
+    from fleetplan.fleet.retiming import retime_of_command
+
+    new = messages.command("UPDATE", "auv1", {"leg005_lane_p1": "gate_time=443.00"},
+                           retime={"pass": 1, "delta_s": 4.0, "t_now": 346.9, "ship_late_s": 4.04})
+    old = messages.command("UPDATE", "*", {"retime": {"pass": 2, "delta_s": -3.0, "t_now": 10.0}})
+    assert retime_of_command(json.dumps(new)) == {"t": 346.9, "pass": 1, "delta_s": 4.0, "ship_late_s": 4.04}
+    assert retime_of_command(json.dumps(old)) == {"t": 10.0, "pass": 2, "delta_s": -3.0}
+    assert retime_of_command(json.dumps(messages.command("ABORT"))) is None
+    assert retime_of_command(b"\xff not json") is None

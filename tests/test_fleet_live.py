@@ -106,3 +106,82 @@ def test_lost_agent_is_detected_by_liveliness_within_5_s(fleet):
     assert time.monotonic() - t0 < 5.0
     rec = next(x for x in d.lost if x["vehicle"] == victim.name)
     assert rec["uncovered_points"] > 0 and rec["extra_passes"]
+
+
+def _behaviours(agent_node):
+    ag = agent_node.agent
+    return list(ag.helm.behaviors) + [b for bs in ag.staging.waiting.values() for b in bs]
+
+
+def _deployed(fleet):
+    _, plan, agents, d = fleet
+    d.wait_alive(5.0)
+    d.deliver(timeout_s=10.0)
+    d.command("DEPLOY")
+    d.deployed = True
+    assert _wait(lambda: all(a.state == "deployed" for a in agents))
+    assert all(a.fetch_plan() for a in agents)
+    return plan, agents, d
+
+
+def test_retimed_vehicle_keeps_its_helm_and_its_lane_gate_times_shift_by_the_delta(fleet):
+    from fleetplan.fleet.retiming import retime_updates
+
+    plan, agents, d = _deployed(fleet)
+    a = agents[0]
+    helm = a.agent.helm
+    flown = helm.behaviors[0]
+    flown.completed = True                      # a leg flown before the re-timing
+    helm.post("LEG", 2.0)
+    lanes = {b.name: b for b in _behaviours(a) if b.kind == "BHV_LaneRun"}
+    gates = {n: b.gate_time for n, b in lanes.items()}
+    deadlines = dict(a.agent.staging.deadlines)
+    rec = d.retime(2, 30.0)
+    assert _wait(lambda: a.retimed)
+    assert a.agent.helm is helm and flown.completed and helm.bb.num("LEG") == 2.0
+    for n, b in lanes.items():
+        shift = 30.0 if n.endswith("_p2") or n.endswith("_p3") else 0.0
+        assert abs(b.gate_time - (gates[n] + shift)) < 0.01, n
+    # the loiter before pass 2 hands over to its run-in 30 s later
+    moved = [k for k in deadlines if abs(a.agent.staging.deadlines[k] - deadlines[k] - 30.0) < 0.5]
+    assert moved
+    # what a submerged vehicle derives aboard from the 24-byte frame is what the radio carried
+    sent = [json.loads(x["payload"]) for x in d.outbox if x["key"].endswith(f"/{a.name}/cmd")][-1]
+    assert sent["retime"]["pass"] == 2 and rec["delta_s"] == 30.0
+    assert retime_updates(a.mission_plan, a.plan0, a.plan, a.name, sent["retime"]["t_now"])["updates"] == sent["updates"]
+    assert bytes.fromhex(sent["acoustic"]).__len__() <= 32
+
+
+def _decide(agent_node, t, depth_m):
+    """One helm iteration of the vehicle at its first waypoint, `depth_m` down."""
+    helm = agent_node.agent.helm
+    w = agent_node.mission_plan.vehicle(agent_node.name).waypoints[3]
+    helm.bb.set_nav(w.east, w.north, 90.0, 1.2, depth_m)
+    d = helm.step(t)
+    agent_node.agent.staging.sync()
+    return d
+
+
+def test_fleet_hold_keeps_each_vehicle_at_its_depth_on_station_until_resume(fleet):
+    plan, agents, d = _deployed(fleet)
+    t = plan.passes[0].t_gate - 60.0
+    for a in agents:
+        a.agent.helm.post("DEPLOY", "true")           # as the agent posts it at its deploy time
+        a.agent.helm.post("LEG", 2.0)
+        before = _decide(a, t, 7.3)
+        assert before.ok and before.depth_m is not None
+    d.command("HOLD")
+    assert _wait(lambda: all(a.state == "hold" for a in agents))
+    for a in agents:
+        held = _decide(a, t + 1.0, 7.3)
+        # at the depth the hold found it (not the surface), under way round its station
+        assert held.ok and abs(held.depth_m - 7.3) < 0.5 and held.speed_mps > 0.3, a.name
+        assert held.states.get("fleet_hold") in ("running", "active")
+        assert all(s == "idle" for n, s in held.states.items() if n.startswith("leg"))
+    d.command("RESUME")
+    assert _wait(lambda: all(a.state == "deployed" for a in agents))
+    for a in agents:
+        resumed = _decide(a, t + 2.0, 7.3)
+        assert resumed.ok and resumed.states.get("fleet_hold") == "idle"
+        assert a.agent.helm.bb.num("LEG") == 2.0 and any(
+            s in ("running", "active") for n, s in resumed.states.items() if n.startswith("leg002"))

@@ -3,7 +3,6 @@ missions delivered and acknowledged, a synchronised DEPLOY, the fleet followed, 
 
 import contextlib
 import dataclasses
-import json
 import time
 
 import pytest
@@ -79,7 +78,7 @@ def test_the_dispatcher_delivers_deploys_and_follows_mavlink_vehicles():
 
 
 def test_a_retiming_from_the_dispatcher_reaches_mavlink_vehicles_as_it_reaches_native_ones():
-    from fleetplan.fleet.retiming import apply_retime
+    from fleetplan.fleet.retiming import apply_retime, retime_of_command
 
     with mavlink_fleet_under_dispatch() as (plan, d, bridges, clock):
         d.wait_alive(10)
@@ -88,7 +87,7 @@ def test_a_retiming_from_the_dispatcher_reaches_mavlink_vehicles_as_it_reaches_n
         assert _wait(lambda: all(b._deployed for b, _ in bridges.values()), 5)
         sent = d.command("RETIME", pass_index=0, delta_s=6.0)
         assert _wait(lambda: all(b.retimed for b, _ in bridges.values()), 10)
-        t_now = float(json.loads(sent["payload"])["updates"]["retime"]["t_now"])
+        t_now = retime_of_command(sent["payload"])["t"]     # wherever the command carries it
         expected = apply_retime(plan, plan, t_now=t_now, pass_index=0, delta_s=6.0)
         for name, (b, sub) in bridges.items():
             # the same re-timed plan as the dispatcher's and a native agent's

@@ -1,10 +1,18 @@
 """Authenticated messages: HMAC-SHA256 with a per-fleet key, a timestamp and a sequence number.
 
 A signed payload is the message's own JSON object with an `auth` member
-`{"fleet", "sender", "seq", "t", "mac"}`; the MAC covers the canonical JSON of everything but
-`auth.mac`, so a reader without the key still sees every field (an operator's console), and a
-receiver rejects forged, stale, replayed or other-fleet messages.
-"""
+`{"fleet", "sender", "seq", "t", "mac"}`, written last, `mac` last in it:
+
+    {...the message's fields...,"auth":{"fleet":"alpha","sender":"dispatcher","seq":7,"t":12.5,"mac":"<64 hex>"}}
+
+The MAC (HMAC-SHA256) covers the payload's exact bytes up to and including `"mac":"`, i.e.
+every byte but the MAC itself and the closing `"}}`, so a reader without the key still sees
+every field (an operator's console), and a receiver rejects forged, stale, replayed or
+other-fleet messages. MACing the bytes as sent (as JWS does) rather than a canonical
+re-serialisation costs one HMAC pass: the bundled mission's seven 136 kB missions sign in 1 ms
+(measured: tests/bench/bench_fleet.py) where one canonical serialisation of each took 60 ms and
+signing took two; and a body can be serialised once and signed afresh on each delivery
+(`Signer.sign_body`)."""
 
 from __future__ import annotations
 
@@ -22,9 +30,21 @@ from fleetplan.errors import UserError
 KEY_BYTES = 32
 
 
+_MAC_KEY = b',"mac":"'
+_MAC_END = b'"}}'
+_MAC_HEX = 64
+_TAIL = _MAC_HEX + len(_MAC_END)
+
+
 def canonical(obj: dict) -> bytes:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), ensure_ascii=False,
                       allow_nan=False).encode()
+
+
+def body_bytes(message: dict) -> bytes:
+    """A message's JSON as `Signer.sign_body` signs it (its `auth`, if any, left out)."""
+    body = {k: v for k, v in message.items() if k != "auth"}
+    return json.dumps(body, separators=(",", ":"), ensure_ascii=False, allow_nan=False).encode()
 
 
 def generate_key_file(path: str | Path) -> bytes:
@@ -68,12 +88,18 @@ class Signer:
     seq: int = 0
 
     def sign(self, message: dict, t: float) -> bytes:
+        return self.sign_body(body_bytes(message), t)
+
+    def sign_body(self, body: bytes, t: float) -> bytes:
+        """Sign a message already serialised (`body_bytes`): a JSON object without `auth`."""
+        body = bytes(body).rstrip()
+        if not (body.startswith(b"{") and body.endswith(b"}")):
+            raise ValueError("a signed message must be a JSON object")
         self.seq += 1
-        body = {k: v for k, v in message.items() if k != "auth"}
-        body["auth"] = {"fleet": self.fleet, "sender": self.sender, "seq": self.seq, "t": float(t)}
-        mac = hmac.new(self.key, canonical(body), hashlib.sha256).hexdigest()
-        body["auth"]["mac"] = mac
-        return canonical(body)
+        auth = json.dumps({"fleet": self.fleet, "sender": self.sender, "seq": self.seq, "t": float(t)},
+                          separators=(",", ":"), ensure_ascii=False, allow_nan=False).encode()
+        head = body[:-1] + (b"," if body[1:-1].strip() else b"") + b'"auth":' + auth[:-1] + _MAC_KEY
+        return head + hmac.new(self.key, head, hashlib.sha256).hexdigest().encode() + _MAC_END
 
 
 @dataclass
@@ -94,6 +120,7 @@ class Verifier:
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
     def verify(self, payload: bytes, now: float, *, senders: set[str] | None = None) -> dict:
+        payload = bytes(payload)
         try:
             msg = json.loads(payload)
         except (ValueError, UnicodeDecodeError):
@@ -104,11 +131,11 @@ class Verifier:
         mac = auth.pop("mac", None)
         if not isinstance(mac, str):
             raise Rejected("unauthenticated (no mac)")
-        body = dict(msg, auth=auth)
-        try:
-            expected = hmac.new(self.key, canonical(body), hashlib.sha256).hexdigest()
-        except (TypeError, ValueError):
-            raise Rejected("unauthenticated (not canonical)") from None
+        head = payload[:-_TAIL]
+        if not (head.endswith(_MAC_KEY) and payload.endswith(_MAC_END)
+                and payload[-_TAIL:-len(_MAC_END)] == mac.encode("ascii", "replace")):
+            raise Rejected("unauthenticated (mac not where the signer puts it)")
+        expected = hmac.new(self.key, head, hashlib.sha256).hexdigest()
         if not hmac.compare_digest(mac, expected):
             raise Rejected("bad mac (forged or another fleet's key)")
         if auth.get("fleet") != self.fleet:

@@ -40,8 +40,14 @@ def fleet_cmd(fleet: str) -> str:
 
 
 def sim(fleet: str, name: str, topic: str) -> str:
-    """Dry runs only: the simulator's lockstep link to a vehicle's agent (`step`, `config`, `finish`)."""
+    """Dry runs only: the simulator's lockstep link to a vehicle's agent (`step`, `config`,
+    `finish`; `act`, the agent's answer to each tick's `sim_steps`)."""
     return f"{PREFIX}/{check_name('fleet', fleet)}/sim/{check_name('vehicle', name)}/{topic}"
+
+
+def sim_steps(fleet: str) -> str:
+    """Dry runs only: each tick's readings for every vehicle, published by the simulator."""
+    return f"{PREFIX}/{check_name('fleet', fleet)}/sim/steps"
 
 
 def sim_clock(fleet: str) -> str:

@@ -27,9 +27,11 @@ SCHEMAS: dict[str, dict[str, str]] = {
     # dry runs (fleetplan.fleet): the simulator's lockstep with each agent, one request per tick
     # carrying every reading and message that reached the vehicle, answered with its actuators
     "fleetplan.step/1": {"vehicle": STR, "t": NUM, "readings": LIST, "inbox": LIST},
-    "fleetplan.steps/1": {"t": NUM, "steps": DICT},      # one tick's step/1 for every vehicle at once
+    # one tick's step/1 for every vehicle at once (fleetplan.fleet.lockstep: with `tick`, and
+    # `at`, each vehicle's byte range in `steps`), answered by act/1 with the same `tick`
+    "fleetplan.steps/1": {"t": NUM, "steps": DICT, "tick": OPT_INT},
     "fleetplan.act/1": {"vehicle": STR, "t": NUM, "rpm": NUM, "rudder_rad": NUM, "elevator_rad": NUM,
-                        "done": BOOL},
+                        "done": BOOL, "tick": OPT_INT},
     "fleetplan.clock/1": {"t": NUM},
     # the dispatcher's account of the fleet (status queryable, status log lines)
     "fleetplan.fleet/1": {"t": NUM, "vehicles": DICT, "lost": LIST, "retimed": LIST},

@@ -44,6 +44,10 @@ def register(subparsers) -> None:
                    help="with --transport zenoh: lose:NAME@T, mute:NAME@T+D, ship-late:D@PASS (repeatable)")
     p.add_argument("--zenoh-config", type=Path, default=None, metavar="FILE",
                    help="with --transport zenoh: Zenoh's own configuration for every process")
+    p.add_argument("--mavlink", action="append", default=[], metavar="NAME[=udp|tcp][,...]",
+                   help="with --transport zenoh: fly these vehicles as MAVLink vehicles (the simulator "
+                        "speaks MAVLink for them on a free 127.0.0.1 port, UDP unless =tcp; a bridge "
+                        "process each stands in for the agent), e.g. --mavlink auv2,auv4=tcp")
     p.set_defaults(func=run)
 
 
@@ -68,6 +72,9 @@ def run(args) -> int:
         return run_zenoh(args)
     if getattr(args, "fault", None):
         raise UserError("faults need --transport zenoh", key="--fault")
+    if getattr(args, "mavlink", None):
+        raise UserError("MAVLink vehicles need --transport zenoh (or `fleetplan mavlink dryrun` for the "
+                        "in-process emulation without links)", key="--mavlink")
     if args.laps < 1:
         raise UserError("must be at least 1", key="--laps")
     course_file = plan_dir / "course.toml" if plan_dir.is_dir() else None

@@ -188,8 +188,13 @@ def run_bridge(args) -> int:
         log(f"{args.vehicle}: MAVLink system {t.system} ({t.type_name}) on {args.device}; "
             f"waiting for the dispatcher's mission on fleet {args.fleet}")
         stop = threading.Event()
+        import signal
+        # a dry run ends its bridges with SIGTERM: close the link and the session cleanly
+        signal.signal(signal.SIGTERM, lambda *_: stop.set())
+        end = None if args.duration is None else time.monotonic() + args.duration
         try:
-            stop.wait(args.duration)
+            while not stop.wait(0.2) and (end is None or time.monotonic() < end):
+                pass
         except KeyboardInterrupt:
             pass
         finally:

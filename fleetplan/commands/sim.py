@@ -27,6 +27,11 @@ def register(subparsers) -> None:
     p.add_argument("--timeout", type=float, default=3600.0, metavar="S", help="wait this long for the fleet")
     p.add_argument("--t-stop", type=float, default=None, metavar="T", help="stop at sim time T")
     p.add_argument("--no-picture", dest="picture", action="store_false")
+    p.add_argument("--mavlink", action="append", default=[], metavar="NAME=DEVICE",
+                   help="this vehicle speaks MAVLink on DEVICE (the vehicle's side, e.g. udpin:127.0.0.1:14562 "
+                        "or tcpin:127.0.0.1:5762) and is flown by its autopilot over the mission uploaded "
+                        "to it (no agent; its bridge, `fleetplan mavlink bridge --sim`, is brought level with "
+                        "the sim clock by a TIMESYNC handshake each sim second) (repeatable)")
     p.set_defaults(func=run)
 
 
@@ -39,11 +44,14 @@ def run(args) -> int:
     plan = read_plan(args.plan_dir)
     faults = [parse_fault(f) for f in args.fault]
     check_faults(faults, [v.name for v in plan.vehicles], [p.index for p in plan.passes])
+    from fleetplan.mavlink.fleet import parse_mapping
+
+    mavlink = parse_mapping(args.mavlink, plan=plan)
     log = lambda text: print(text, file=sys.stderr, flush=True)  # noqa: E731
     with staged_output(args.out) as stage:
         node = SimNode(plan, args.fleet, listen=args.listen, seed=args.seed, faults=faults,
                        sim_config=args.sim_config, config_file=args.zenoh_config, out=stage,
-                       t_stop=args.t_stop, log=log, picture=args.picture)
+                       t_stop=args.t_stop, log=log, picture=args.picture, mavlink=mavlink)
         try:
             summary = node.run(ready_timeout_s=min(args.timeout, 120.0))
         except TimeoutError as exc:

@@ -9,9 +9,10 @@
 - verifies every mission and command with the fleet key: unauthenticated, forged, stale,
   replayed, other-fleet and not-from-its-dispatcher messages are rejected, counted and logged;
 - publishes `nav` (1 Hz of its clock) and `status` (every 10 s, and on change), answers status queries;
-- in a dry run (`sim=True`) it drives no hardware: the simulator's lockstep request
-  `.../sim/<name>/step` brings the tick's sensor readings and the messages that reached the
-  vehicle (through the simulator's acoustic link model), and the reply carries its actuators.
+- in a dry run (`sim=True`) it drives no hardware: the simulator's lockstep sample
+  `fleetplan/<fleet>/sim/steps` brings the tick's sensor readings and the messages that reached
+  the vehicle (through the simulator's acoustic link model), and its answer on
+  `.../sim/<name>/act` carries its actuators (fleetplan.fleet.lockstep).
   Commands then arrive only that way (a submerged vehicle hears only the modem). Live, commands
   arrive on `.../vehicle/<name>/cmd` and the fleet-wide `cmd` directly.
 
@@ -23,6 +24,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import tempfile
 import threading
 import time
@@ -30,18 +32,30 @@ from dataclasses import replace
 from pathlib import Path
 from types import SimpleNamespace
 
+import zenoh
+
 from fleetplan.bus import keys, messages
 from fleetplan.bus.auth import Rejected, Signer, Verifier
 from fleetplan.bus.session import open_session
 from fleetplan.clock import SimClock
-from fleetplan.fleet import compact
-from fleetplan.fleet.retiming import apply_retime
-from fleetplan.fleet.wire import Tally, dumps, payload_bytes, plan_from_dict
+from fleetplan.fleet import collab, compact, hold, lockstep
+from fleetplan.fleet.plan_doc import plan_from_doc
+from fleetplan.fleet.retiming import apply_retime, retime_updates
+from fleetplan.fleet.wire import Tally, dumps, payload_bytes
 from fleetplan.vehicle_io import Actuators, SensorReading
 
 NAV_PERIOD_S = 1.0
 STATUS_PERIOD_S = 10.0
 DISPATCHER = "dispatcher"
+
+
+_EPOCH = re.compile(rb'"epoch":"([^"\\]{1,64})"')
+
+
+def _peek_epoch(payload: bytes) -> str | None:
+    """The mission's `epoch`, read without parsing (unverified: checked against the signed one)."""
+    m = _EPOCH.search(payload)
+    return m.group(1).decode("utf-8", "replace") if m else None
 
 
 class QueueDriver:
@@ -169,6 +183,14 @@ class AgentNode:
         self.sound_speed = None
         self.retimed: list[dict] = []
         self.pending_swap = None
+        self.rebuilt = False             # the helm was rebuilt from a re-timed plan (legs renumbered)
+        # formation keeping on the measured lanes (fleetplan.fleet.collab); FLEETPLAN_FORMATION=off
+        # turns it off (to measure what it does)
+        self.formation = os.environ.get("FLEETPLAN_FORMATION", "on").lower() not in ("off", "0", "false", "no")
+        self.formation_gains = collab.FormationGains()
+        self._lane_nominal: dict[str, float] = {}
+        self._next_trim = -math.inf
+        self.trims = {"n": 0, "max_abs_mps": 0.0}
         self.prof = {"steps": 0, "step_s": 0.0}
         self.mission_plan = None
         self._legs = None
@@ -189,7 +211,12 @@ class AgentNode:
         self._decl = [s.declare_queryable(keys.vehicle(fleet, name, "mission"), self._on_mission),
                       s.declare_queryable(keys.vehicle(fleet, name, "status"), self._on_status_query)]
         if sim:
-            self._decl += [s.declare_queryable(keys.sim(fleet, name, "step"), self._on_step),
+            # the lockstep (fleetplan.fleet.lockstep): each tick's steps in, this vehicle's
+            # actuators out at once (express: not held back to fill a batch), never dropped; the
+            # default priority, so that a tick's nav report goes out before its answer
+            self.act_pub = s.declare_publisher(keys.sim(fleet, name, "act"), express=True,
+                                               congestion_control=zenoh.CongestionControl.BLOCK)
+            self._decl += [s.declare_subscriber(keys.sim_steps(fleet), self._on_steps),
                            s.declare_queryable(keys.sim(fleet, name, "finish"), self._on_finish),
                            s.declare_subscriber(keys.sim_clock(fleet), self._on_clock)]
         else:
@@ -225,12 +252,15 @@ class AgentNode:
         payload = payload_bytes(query)
         ok, reason, plan_id = False, "", ""
         try:
-            raw = json.loads(payload) if payload else None
-            epoch = raw.get("epoch") if isinstance(raw, dict) else None
+            # live without a clock, "now" is counted from the mission's own epoch: read it from
+            # the bytes (parsing 136 kB twice cost 1.5 ms), then hold the signed one to it
+            epoch = _peek_epoch(payload) if not self.sim and self.live_clock is None else None
             with self.lock:
-                now = self.now(epoch if isinstance(epoch, str) else None)
+                now = self.now(epoch)
                 msg = self.verifier.verify(payload, now, senders={self.dispatcher})
                 messages.validate(msg, expect="fleetplan.mission/1")
+                if epoch is not None and msg["epoch"] != epoch:
+                    raise Rejected("mission epoch read before verification differs from the signed one")
                 plan_id = msg["plan_id"]
                 if msg["vehicle"] != self.name:
                     raise Rejected(f"mission for '{msg['vehicle']}', not this vehicle")
@@ -260,7 +290,7 @@ class AgentNode:
 
         if "plan" not in msg or not isinstance(msg["plan"], dict):
             raise messages.BadMessage("fleetplan.mission/1: 'plan' (the plan flown) is needed")
-        plan = plan_from_dict(msg["plan"], self._scratch)
+        plan = plan_from_doc(msg["plan"])
         names = [v.name for v in plan.vehicles]
         if self.name not in names:
             raise Rejected(f"the plan has no vehicle '{self.name}'")
@@ -284,9 +314,13 @@ class AgentNode:
         self.agent = Agent(self.name, helm, QueueDriver(self.name), self.clock,
                            nav=nav_config_for(plan, vp, world.c_assumed, declination),
                            config=acfg, origin=plan.origin, staging=staging_for(plan, self.name, helm))
-        # the whole plan (for re-timing aboard) comes next, checked against this digest
-        self.plan = self.plan0 = None
-        self.plan_sha = str(msg.get("plan_sha256", ""))
+        # the whole plan (for re-timing aboard) comes next, checked against this digest; a
+        # mission delivered again for the same plan keeps the copy already fetched
+        sha = str(msg.get("plan_sha256", ""))
+        if not sha or sha != getattr(self, "plan_sha", None) or self.plan0 is None:
+            self.plan0 = None
+        self.plan = self.plan0
+        self.plan_sha = sha
         self.mission_plan = plan
         self._legs = None
         self.plan_id = msg["plan_id"]
@@ -307,7 +341,7 @@ class AgentNode:
             if hashlib.sha256(data).hexdigest() != self.plan_sha:
                 self._reject("plan does not match the mission's digest", keys.dispatcher(self.fleet, "plan"))
                 continue
-            plan = plan_from_dict(json.loads(data), self._scratch / "full")
+            plan = plan_from_doc(json.loads(data))      # in memory: 1.7 MB through a file cost ~1 s
             with self.lock:
                 self.plan = self.plan0 = plan
             return True
@@ -352,9 +386,15 @@ class AgentNode:
             if msg["vehicle"] not in ("*", self.name):
                 return
             up = msg["updates"]
-            rt = up.get("retime") if isinstance(up, dict) else None
+            rt = msg.get("retime")
+            if not isinstance(rt, dict):
+                rt = up.get("retime") if isinstance(up, dict) else None
+                up = None                           # the form before behaviour updates: derived aboard
             if msg["command"] == "UPDATE" and isinstance(rt, dict):
-                self.apply("RETIME", float(rt["t_now"]), pass_index=int(rt["pass"]), delta_s=float(rt["delta_s"]))
+                dl = msg.get("deadlines")
+                self.apply("RETIME", float(rt["t_now"]), pass_index=int(rt["pass"]), delta_s=float(rt["delta_s"]),
+                           updates=None if up is None or msg.get("rebuild") else dict(up),
+                           deadlines={int(k): float(v) for k, v in dl.items()} if isinstance(dl, dict) else None)
             else:
                 self.apply(msg["command"], float(msg["auth"]["t"]), updates=up)
         except Rejected as exc:
@@ -363,7 +403,8 @@ class AgentNode:
             self.tally.add("malformed", str(exc), key, now)
             self.log(f"{self.name}: malformed command dropped: {exc}")
 
-    def apply(self, command: str, t: float, *, updates: dict | None = None, pass_index=None, delta_s=None) -> None:
+    def apply(self, command: str, t: float, *, updates: dict | None = None, pass_index=None, delta_s=None,
+              deadlines: dict | None = None) -> None:
         ag = self.agent
         now = self.now()
         self.node_events.append((now, f"command {command}"))
@@ -375,12 +416,14 @@ class AgentNode:
             ag.cfg = replace(ag.cfg, deploy_time_s=max(t0, now))
             self.state = "deployed"
         elif command == "HOLD" and self.state == "deployed":
-            helm.post("DEPLOY", "false")
+            self._hold()
             self.state = "hold"
         elif command == "RESUME" and self.state == "hold":
+            helm.post(hold.HOLD_VAR, "false")
             helm.post("DEPLOY", "true")
             self.state = "deployed"
         elif command == "ABORT":
+            helm.post(hold.HOLD_VAR, "false")
             helm.post("DEPLOY", "false")
             helm.post("MISSION", "aborted")
             self.state = "aborted"
@@ -388,28 +431,110 @@ class AgentNode:
             from fleetplan.agent.mission import legs_of
             legs = legs_of(self.mission_plan.vehicle(self.name))
             if legs:
+                helm.post(hold.HOLD_VAR, "false")
                 helm.post("LEG", float(legs[-1].index))
                 helm.post("DEPLOY", "true")
                 self.state = "deployed"
         elif command == "RETIME":
-            self._retime(float(t), int(pass_index), float(delta_s))
+            self._retime(float(t), int(pass_index), float(delta_s), updates=updates, deadlines=deadlines)
         elif command == "UPDATE" and updates:
-            for target, value in updates.items():
-                b = next((x for x in helm.behaviors if x.name == target), None)
-                if b is None and ag.staging is not None:
-                    b = next((x for xs in ag.staging.waiting.values() for x in xs if x.name == target), None)
-                if b is not None:
-                    for pair in str(value).split("#"):
-                        p, _, v = pair.partition("=")
-                        if p.strip():
-                            b.set_param(p.strip().lower(), v.strip())
-                    b.on_set_param_complete()
-                else:
-                    helm.post(str(target), value)
+            self.apply_updates(updates)
         self._publish_status(force=True)
 
-    def _retime(self, t_now: float, pass_index: int, delta_s: float) -> None:
-        """Re-time the plan as the dispatcher did; fly the new legs from here on."""
+    def _hold(self) -> None:
+        """Hold here, submerged: the hold pair (`fleetplan.fleet.hold`) on the vehicle's present
+        position and depth; the mission's legs idle until RESUME."""
+        helm = self.agent.helm
+        bb = helm.bb
+        depth = bb.num("NAV_DEPTH")
+        radius, speed = hold.hold_geometry(self.mission_plan)
+        params = hold.hold_params(bb.num("NAV_X"), bb.num("NAV_Y"),
+                                  float(self.agent._depth_m if depth is None else depth),
+                                  orbit_radius_m=radius, speed_mps=speed)
+        if any(b.name == hold.STATION for b in helm.behaviors):
+            self.apply_updates({n: " # ".join(f"{k}={v}" for k, v in ps.items()) for n, ps in params.items()})
+        else:
+            for b in hold.hold_behaviours(params):
+                helm.add(b)
+        helm.post(hold.HOLD_VAR, "true")
+        helm.post("DEPLOY", "false")
+        self.node_events.append((self.now(), f"hold at {params[hold.STATION]['station_pt']}, "
+                                             f"depth {params[hold.DEPTH]['depth']} m"))
+
+    def keep_formation(self, t: float) -> float | None:
+        """On a measured lane, trim the LaneRun's speed (an update of its `speed`, bounded by
+        `FormationGains.max_trim_mps` and the lane's speed limits) from the neighbours' latest
+        reports, so the line stays abreast; off the lanes, the nominal speed comes back.
+        Before its gate a LaneRun times itself to the gate (its `speed` is the speed after it),
+        so the trim acts where the timing no longer does: from the gate to the lane's end."""
+        if t < self._next_trim or self.agent is None or self.mission_plan is None:
+            return None
+        self._next_trim = t + NAV_PERIOD_S
+        cur = self._current_leg()
+        bb = self.agent.helm.bb
+        if cur is None or cur.kind != "lane":
+            for name, (v, lo, hi) in list(self._lane_nominal.items()):
+                b = self.behaviour(name)
+                if b is not None:
+                    self.apply_updates({name: collab.lane_restore_update(v, lo, hi)})
+                del self._lane_nominal[name]
+            return None
+        b = self.behaviour(f"leg{cur.index:03d}_lane_p{cur.pass_index}")
+        x, y = bb.num("NAV_X"), bb.num("NAV_Y")
+        if b is None or x is None or y is None:
+            return None
+        hdg = b.heading if getattr(b, "heading", None) is not None else bb.num("NAV_HEADING", 0.0)
+        own = collab.Report(self.name, t, y, x, bb.num("NAV_HEADING", hdg), bb.num("NAV_SPEED", 0.0))
+        nbrs = [collab.Report(c.name, c.time_s, c.y_m, c.x_m, c.heading_deg, c.speed_mps)
+                for c in bb.contacts.values() if c.name != self.name]
+        trim = collab.speed_trim(own, nbrs, hdg, t, self.formation_gains)
+        v, lo, hi = self._lane_nominal.setdefault(b.name, (float(b.speed), float(b.speed_min), float(b.speed_max)))
+        if b._lane is None:
+            return None                 # the lane not yet placed (no ship fix): nothing to trim against
+        demand = collab.lane_demand_mps(float(b.along_m), b.gate_time, t, v)
+        self.apply_updates({b.name: collab.lane_trim_update(demand, lo, hi, trim)})
+        self.trims["n"] += 1
+        self.trims["max_abs_mps"] = max(self.trims["max_abs_mps"], abs(trim))
+        return trim
+
+    def behaviour(self, name: str):
+        """The running helm's behaviour `name` (in the helm, or waiting in the leg staging)."""
+        ag = self.agent
+        b = next((x for x in ag.helm.behaviors if x.name == name), None)
+        if b is None and ag.staging is not None:
+            b = next((x for xs in ag.staging.waiting.values() for x in xs if x.name == name), None)
+        return b
+
+    def apply_updates(self, updates: dict) -> list[str]:
+        """MOOS `updates` ("param=value # param=value") to the named behaviours of the running
+        helm, in place (its state, the legs flown, stays); a name that is no behaviour is posted
+        to the blackboard as a variable. Returns the parameters refused."""
+        bad = []
+        for target, value in updates.items():
+            b = self.behaviour(str(target))
+            if b is None:
+                self.agent.helm.post(str(target), value)
+                continue
+            for pair in str(value).split("#"):
+                p, _, v = pair.partition("=")
+                if p.strip():
+                    try:
+                        ok = b.set_param(p.strip().lower(), v.strip())
+                    except Exception:     # noqa: BLE001 — a bad update (UserError, ValueError...) is refused, not fatal
+                        ok = False
+                    if not ok:
+                        bad.append(f"{target}.{p.strip()}")
+            b.on_set_param_complete()
+        if bad:
+            self.node_events.append((self.now(), f"updates refused: {', '.join(bad)}"))
+        return bad
+
+    def _retime(self, t_now: float, pass_index: int, delta_s: float, *, updates: dict | None = None,
+                deadlines: dict | None = None) -> None:
+        """Re-time the plan as the dispatcher did, and take it into the running helm as
+        behaviour updates (the dispatcher's, or derived aboard from the compact frame: the
+        same function of the same plan and frame); the helm is rebuilt only when the new legs
+        do not map onto the mission's."""
         from fleetplan.errors import UserError
 
         if self.plan0 is None:
@@ -420,8 +545,23 @@ class AgentNode:
         except UserError as exc:
             self.node_events.append((self.now(), f"re-timing refused: {exc}"))
             return
-        self.plan = new
-        self.pending_swap = {"pass": pass_index, "delta_s": delta_s, "t_now": t_now}
+        before, self.plan = self.plan, new
+        rec = {"pass": pass_index, "delta_s": delta_s, "t_now": t_now}
+        if self.pending_swap is None and not self.rebuilt:
+            if updates is None:
+                ch = retime_updates(self.mission_plan, before, new, self.name, t_now)
+                if ch is not None:
+                    updates, deadlines = ch["updates"], ch["deadlines"]
+            if updates is not None:
+                self.apply_updates(updates)
+                if self.agent.staging is not None:
+                    self.agent.staging.deadlines.update({int(k): float(v) for k, v in (deadlines or {}).items()})
+                t = self.now()
+                self.retimed.append(dict(rec, t=t, updates=len(updates)))
+                self.node_events.append((t, f"re-timed: pass {pass_index} gate {delta_s:+.1f} s; "
+                                            f"{len(updates)} behaviours updated"))
+                return
+        self.pending_swap = rec
         self._maybe_swap()
 
     def _current_leg(self):
@@ -462,33 +602,31 @@ class AgentNode:
         ag._ship_posted_t = None
         self.mission_plan, self._legs = flown, None
         self.mission_text = text
-        rec = dict(self.pending_swap, t=t)
+        rec = dict(self.pending_swap, t=t, rebuilt=True)
         self.retimed.append(rec)
+        self.rebuilt = True
         self.pending_swap = None
         self.node_events.append((t, f"re-timed: pass {rec['pass']} gate {rec['delta_s']:+.1f} s; "
                                     f"new legs from t = {t:.1f} s"))
 
     # -- the lockstep with the simulator ----------------------------------------------------
-    def _on_step(self, query) -> None:
+    def _on_steps(self, sample) -> None:
+        """A tick's `fleetplan.steps/1`: this vehicle's part read, stepped, answered on `act`."""
         try:
-            msg = json.loads(payload_bytes(query))
-            if isinstance(msg, dict) and msg.get("schema") == "fleetplan.steps/1":
-                messages.validate(msg, expect="fleetplan.steps/1")
-                msg = msg["steps"].get(self.name)
-                if msg is None:
-                    return              # this tick is not for this vehicle (lost, or not in the run)
-            messages.validate(msg, expect="fleetplan.step/1")
-        except (ValueError, messages.BadMessage) as exc:
-            self.tally.add("malformed", str(exc), query.key_expr, self.now())
-            query.reply_err(str(exc).encode())
+            tick, msg = lockstep.decode_step(payload_bytes(sample), self.name)
+        except messages.BadMessage as exc:
+            self.tally.add("malformed", str(exc), sample.key_expr, self.now())
             return
+        if msg is None:
+            return                      # this tick is not for this vehicle (lost, or not in the run)
         a = time.perf_counter()
         with self.lock:
             reply = self.step(msg)
+        reply["tick"] = tick
         data = dumps(reply)
         self.prof["steps"] += 1
         self.prof["step_s"] += time.perf_counter() - a
-        query.reply(query.key_expr, data)
+        self.act_pub.put(data)
         if msg.get("die"):
             # lost: the process ends here, as a vehicle's computer would, without a goodbye
             threading.Timer(0.05, os._exit, (0,)).start()
@@ -515,6 +653,8 @@ class AgentNode:
         ag.driver.pending = [SensorReading(str(s), r) for s, r in msg["readings"]]
         if self.pending_swap is not None:
             self._maybe_swap()
+        if self.formation and self.state == "deployed":
+            self.keep_formation(t)
         a = ag.step()
         if ag.done and self.state == "deployed":
             self.state = "done"

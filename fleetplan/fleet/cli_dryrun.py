@@ -8,7 +8,7 @@ from fleetplan.errors import UserError
 
 def run_zenoh(args) -> int:
     from fleetplan.fleet.faults import check_faults, parse_fault
-    from fleetplan.fleet.zenoh_dryrun import zenoh_dry_run
+    from fleetplan.fleet.zenoh_dryrun import parse_mavlink_names, zenoh_dry_run
     from fleetplan.plan import read_plan
 
     plan_file = args.plan_dir / "plan.json" if args.plan_dir.is_dir() else args.plan_dir
@@ -20,9 +20,10 @@ def run_zenoh(args) -> int:
     plan = read_plan(plan_file)
     check_faults([parse_fault(f) for f in args.fault], [v.name for v in plan.vehicles],
                  [p.index for p in plan.passes])
+    mavlink = parse_mavlink_names(getattr(args, "mavlink", None), [v.name for v in plan.vehicles])
     summary = zenoh_dry_run(plan_file.parent, args.out, endpoint=args.endpoint, fleet=args.fleet, seed=args.seed,
                             faults=args.fault, sim_config=args.sim_config, zenoh_config=args.zenoh_config,
-                            picture=args.picture)
+                            picture=args.picture, mavlink=mavlink)
     cov = summary.get("coverage")
     print(f"flew {summary['sim_s']:.0f} s in {summary['wall_s']:.1f} s ({summary['x_real_time']}x real time) "
           f"over Zenoh; {summary['missions_complete']}/{summary['vehicles_total']} missions complete"
@@ -35,5 +36,9 @@ def run_zenoh(args) -> int:
     rej = {k: v for k, v in summary.get("rejected_messages", {}).items() if v}
     if rej:
         print("rejected messages: " + ", ".join(f"{k} {v}" for k, v in rej.items()))
+    for name, rec in summary.get("mavlink", {}).items():
+        v = summary.get("vehicles", {}).get(name, {})
+        print(f"MAVLink: {name} on {rec['device']}: {rec['items_held']} items held, {rec['uploads']} upload(s), "
+              f"{rec['speed_commands']} speed commands, coverage {v.get('coverage')}")
     print(f"wrote {args.out}/ (summary.json, dispatch.json, vehicles/, logs/)")
     return 0

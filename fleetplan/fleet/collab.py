@@ -75,3 +75,49 @@ def speed_trim(own: Report, neighbours: list[Report], lane_heading_deg: float, t
 def lane_speed_update(nominal_mps: float, trim_mps: float, speed_min: float, speed_max: float) -> str:
     """A LaneRun `updates` string for the trimmed speed."""
     return f"speed={max(speed_min, min(speed_max, nominal_mps + trim_mps)):.3f}"
+
+
+def lane_demand_mps(along_m: float, gate_time_s: float | None, t: float, nominal_mps: float) -> float:
+    """The speed a LaneRun asks for by itself: before its gate, the distance to the gate over
+    the time left (its gate timing), after it the nominal speed."""
+    if gate_time_s is not None and along_m < 0.0:
+        t_left = gate_time_s - t
+        return math.inf if t_left <= 0 else -along_m / t_left
+    return nominal_mps
+
+
+def lane_trim_update(demand_mps: float, speed_min: float, speed_max: float, trim_mps: float) -> str:
+    """A LaneRun `updates` string for its own demand (`lane_demand_mps`, within the lane's
+    limits) plus the formation trim, held by pinning its limits to it until the next trim: the
+    trim acts whether the gate timing is free (the line closes on its gate) or pinned to a
+    limit (a line that cannot all make its gate time, all at the top speed or all at the
+    least, still closes up: the one ahead eases off). Within [speed_min, speed_max]."""
+    base = max(speed_min, min(speed_max, demand_mps))
+    v = max(speed_min, min(speed_max, base + trim_mps))
+    return f"speed={v:.3f} # speed_min={v:.3f} # speed_max={v:.3f}"
+
+
+def lane_restore_update(nominal_mps: float, speed_min: float, speed_max: float) -> str:
+    """The LaneRun's own speeds back (its limits unpinned)."""
+    return f"speed={nominal_mps:.3f} # speed_min={speed_min:.3f} # speed_max={speed_max:.3f}"
+
+
+def line_spread_m(tracks: dict, lane_heading_deg: float, t0: float, t1: float, dt_s: float = 1.0,
+                  planned: dict | None = None) -> float:
+    """The mean along-track spread (m, largest minus smallest) of a line abreast over [t0, t1]:
+    `tracks` maps each vehicle to (t, north, east) arrays (its true track); `planned`, the same
+    for its planned track, takes out what the plan itself staggers."""
+    import numpy as np
+
+    ts = np.arange(t0, t1 + 1e-9, dt_s)
+    if len(ts) == 0 or len(tracks) < 2:
+        return 0.0
+    cols = []
+    for name, (t, n, e) in tracks.items():
+        s = along(lane_heading_deg, np.interp(ts, t, n), np.interp(ts, t, e))
+        if planned is not None and name in planned:
+            pt, pn, pe = planned[name]
+            s = s - along(lane_heading_deg, np.interp(ts, pt, pn), np.interp(ts, pt, pe))
+        cols.append(s)
+    a = np.vstack(cols)
+    return float(np.mean(a.max(axis=0) - a.min(axis=0)))

@@ -35,14 +35,15 @@ from pathlib import Path
 import numpy as np
 
 from fleetplan.bus import keys, messages
-from fleetplan.bus.auth import Rejected, Signer, Verifier
+from fleetplan.bus.auth import Rejected, Signer, Verifier, body_bytes
 from fleetplan.bus.session import open_session
 from fleetplan.fleet import compact
-from fleetplan.fleet.retiming import apply_retime, run_in_start
+from fleetplan.fleet.retiming import apply_retime, retime_updates, run_in_start
 from fleetplan.fleet.wire import Tally, dumps, payload_bytes
 
 SENDER = "dispatcher"
 SILENT_S = 15.0
+END_LINGER_S = 1.0
 
 
 def ship_lateness_s(track, t: float, north: float, east: float, heading_deg: float | None = None, *,
@@ -167,7 +168,7 @@ class Dispatcher:
         try:
             self._declination_deg()
             for n in self.names:
-                self._mission_text(n)
+                self._mission_body(n)
         except Exception:        # noqa: BLE001 — a plan that cannot make missions fails in deliver()
             self._decl_deg = None
 
@@ -300,6 +301,19 @@ class Dispatcher:
             cache[1][name] = mission_bhv(self.plan0, name)
         return cache[1][name]
 
+    def _mission_body(self, name: str, text: str | None = None) -> bytes:
+        """The vehicle's mission serialised once (`auth.body_bytes`), to be signed afresh on each
+        delivery attempt: the bundled mission's 136 kB took 6 ms to sign as canonical JSON, seven
+        of them one after another while the fleet waited."""
+        if text is not None:
+            return body_bytes(dict(self.mission_message(name), bhv=text))
+        cache = getattr(self, "_bodies", None)
+        if cache is None or cache[0] is not self.plan0:
+            cache = self._bodies = (self.plan0, {})
+        if name not in cache[1]:
+            cache[1][name] = body_bytes(self.mission_message(name))
+        return cache[1][name]
+
     def _declination_deg(self) -> float:
         if getattr(self, "_decl_deg", None) is None:
             from fleetplan.geomag import declination_deg
@@ -318,18 +332,20 @@ class Dispatcher:
         raise TimeoutError(f"no liveliness token from {', '.join(missing)} within {timeout_s:g} s")
 
     def deliver(self, timeout_s: float = 30.0, texts: dict | None = None) -> dict[str, float]:
-        """Every vehicle's mission, in parallel, until each acknowledges; returns ms per vehicle."""
-        bodies = {n: self.mission_message(n) for n in self.names}
-        if texts:
-            for n, t in texts.items():
-                bodies[n]["bhv"] = t
+        """Every vehicle's mission, in parallel, until each acknowledges; returns ms per vehicle.
+
+        Each attempt signs every pending mission first (one HMAC pass over bytes serialised
+        once), then sends all the queries at once, then collects the acknowledgements."""
+        texts = texts or {}
+        bodies = {n: self._mission_body(n, texts.get(n)) for n in self.names}
         deadline = time.monotonic() + timeout_s
         pending = [n for n in self.names if not self.acked.get(n, {}).get("ok")]
         while pending and time.monotonic() < deadline:
             t0 = time.perf_counter()
             with self.lock:
-                handlers = {n: self.session.get(keys.vehicle(self.fleet, n, "mission"),
-                                                payload=self.signer.sign(bodies[n], t=self.now()), timeout=5.0)
+                signed = {n: self.signer.sign_body(bodies[n], t=self.now()) for n in pending}
+                handlers = {n: self.session.get(keys.vehicle(self.fleet, n, "mission"), payload=signed[n],
+                                                timeout=5.0)
                             for n in pending}
             for n, h in handlers.items():
                 for reply in h:
@@ -357,15 +373,30 @@ class Dispatcher:
 
     # -- commands -------------------------------------------------------------------------------
     def command(self, command: str, vehicle: str = "*", *, pass_index: int | None = None,
-                delta_s: float | None = None, updates: dict | None = None) -> dict:
-        """Sign and send; returns {key, payload} (also queued for the simulator's modem)."""
-        t = compact.quantise_t(self.now())
+                delta_s: float | None = None, updates: dict | None = None, t: float | None = None,
+                deadlines: dict | None = None, ship_late_s: float | None = None,
+                frame: bytes | None = None) -> dict:
+        """Sign and send; returns {key, payload} (also queued for the simulator's modem).
+
+        RETIME goes out as an UPDATE of the vehicle's behaviours (`updates`, MOOS style
+        "param=value # param=value" per behaviour, and `deadlines`, its loiters' new hand-over
+        times) with the re-timing itself (`retime`) and its compact frame: a submerged vehicle
+        hears only the frame and derives the same updates aboard (`retiming.retime_updates`);
+        `frame`, one fleet-wide frame for all of a re-timing's messages (the ship's modem
+        broadcasts it in one slot, where one frame per vehicle would take a slot each)."""
+        t = compact.quantise_t(self.now() if t is None else t)
         target = compact.ALL if vehicle == "*" else self.names.index(vehicle)
         seq = self.signer.seq + 1
         if command == "RETIME":
-            frame = compact.encode(self.key, self.fleet, SENDER, seq, t, "RETIME", target,
-                                   pass_index=pass_index, delta_s=delta_s)
-            msg = messages.command("UPDATE", vehicle, {"retime": {"pass": pass_index, "delta_s": delta_s, "t_now": t}})
+            if frame is None:
+                frame = compact.encode(self.key, self.fleet, SENDER, seq, t, "RETIME", target,
+                                       pass_index=pass_index, delta_s=delta_s)
+            rt = {"pass": pass_index, "delta_s": delta_s, "t_now": t}
+            if ship_late_s is not None:
+                rt["ship_late_s"] = ship_late_s
+            msg = messages.command("UPDATE", vehicle, updates, retime=rt,
+                                   deadlines={str(k): round(v, 3) for k, v in (deadlines or {}).items()},
+                                   rebuild=updates is None)
         else:
             msg = messages.command(command, vehicle, updates)
             frame = compact.encode(self.key, self.fleet, SENDER, seq, t, command, target) \
@@ -413,23 +444,40 @@ class Dispatcher:
             shift = p.t_gate - gates0[p.index]
             if abs(late - shift) <= self.retime_threshold_s:
                 return
-            tq = compact.quantise_t(t)
-            delta = round(late, 1)
             from fleetplan.errors import UserError
+            delta = round(late, 1)
             try:
-                new = apply_retime(self.plan, self.plan0, t_now=tq, pass_index=p.index, delta_s=delta)
+                self.retime(p.index, delta, ship_late_s=late)
             except UserError as exc:
                 if p.index not in self._refused:
                     self._refused.add(p.index)
                     self.event(f"re-timing pass {p.index} by {delta:+.1f} s refused: {exc}")
-                return
-            self.plan = new
-            self.command("RETIME", pass_index=p.index, delta_s=delta)
-            rec = {"t": tq, "pass": p.index, "delta_s": delta, "ship_late_s": round(late, 2)}
-            self.retimed.append(rec)
-            self.event(f"ship {late:+.1f} s on its schedule: pass {p.index} re-timed to gate "
-                       f"{gates0[p.index] + delta:.1f} s", **rec)
             return
+
+    def retime(self, pass_index: int, delta_s: float, *, ship_late_s: float | None = None) -> dict:
+        """Re-time pass k's gate to `delta_s` after its first planned time (and the passes after
+        it), now; each vehicle gets the change as behaviour updates. `UserError` when the
+        fleet cannot make it."""
+        tq = compact.quantise_t(self.now())
+        late = delta_s if ship_late_s is None else ship_late_s
+        new = apply_retime(self.plan, self.plan0, t_now=tq, pass_index=pass_index, delta_s=delta_s)
+        before, self.plan = self.plan, new
+        lost = {x["vehicle"] for x in self.lost}
+        frame = compact.encode(self.key, self.fleet, SENDER, self.signer.seq + 1, tq, "RETIME", compact.ALL,
+                               pass_index=pass_index, delta_s=delta_s)
+        for n in self.names:
+            if n in lost:
+                continue
+            ch = retime_updates(self.plan0, before, new, n, tq)
+            self.command("RETIME", n, pass_index=pass_index, delta_s=delta_s, t=tq, ship_late_s=round(late, 2),
+                         updates=None if ch is None else ch["updates"],
+                         deadlines=None if ch is None else ch["deadlines"], frame=frame)
+        rec = {"t": tq, "pass": pass_index, "delta_s": delta_s, "ship_late_s": round(late, 2)}
+        self.retimed.append(rec)
+        gate0 = next(p.t_gate for p in self.plan0.passes if p.index == pass_index)
+        self.event(f"ship {late:+.1f} s on its schedule: pass {pass_index} re-timed to gate "
+                   f"{gate0 + delta_s:.1f} s", **rec)
+        return rec
 
     def _watch_silence(self, t: float) -> None:
         lost = {x["vehicle"] for x in self.lost}
@@ -466,15 +514,22 @@ class Dispatcher:
             self.tally.add("malformed", str(exc), query.key_expr, self.now())
             query.reply_err(str(exc).encode())
             return
+        end = bool(msg.get("end"))
         with self.lock:
             self.outbox = []
             rows = [r for r in msg.get("ship", []) if isinstance(r, dict)]
-            self.tick(float(msg["t"]), rows)
+            if not (end and self.finished.is_set()):      # a repeated end tick: the same report again
+                self.tick(float(msg["t"]), rows)
             reply = {"ready": self.ready, "commands": self.outbox, "lost": [x["vehicle"] for x in self.lost]}
-            if msg.get("end"):
+            if end:
                 reply["report"] = self.report()
-                self.finished.set()
         query.reply(query.key_expr, dumps(reply))
+        if end:
+            # only once the reply is out: `run()` returns on `finished` and the session closes;
+            # set before the reply, a loaded machine let the close overtake it (the simulator
+            # then had no report: no re-timings, the plan as first planned, coverage 0.67)
+            self._end_at = time.monotonic()
+            self.finished.set()
 
     def report(self) -> dict:
         return {"plan_id": self.plan_id, "acknowledged_ms": self.ack_ms, "lost": self.lost,
@@ -494,6 +549,10 @@ class Dispatcher:
             with self.lock:
                 rows, self._ship_rows = self._ship_rows, []
                 self.tick(self.now(), rows)
+        if self.sim and self.finished.is_set():
+            # the session stays up a moment after the end reply, so it is flushed and a repeated
+            # end tick (the simulator asks again when a reply did not arrive) is still answered
+            time.sleep(max(0.0, END_LINGER_S - (time.monotonic() - getattr(self, "_end_at", 0.0))))
         if self.terminal:
             sys.stderr.write("\n")
         rep = self.report()

@@ -5,18 +5,33 @@
 
 Its session is a router listening on the endpoint named (the one listener of a dry run: agents
 and dispatcher connect to it, and so can an operator's console). Lockstep, so results do not
-depend on machine load: each tick the world steps, then one query (`fleetplan/<fleet>/sim/*/step`,
-`fleetplan.steps/1`) reaches every live agent with, for each vehicle, all its readings of the
-tick and the messages that reached it (`fleetplan.step/1`); each agent answers for itself with
-its actuators (`fleetplan.act/1`) and the world waits for every answer before the next tick. Every
-`sync_s` of sim time the dispatcher gets the same (`fleetplan/<fleet>/dispatcher/tick`, with the
-ship's reports) and answers with the commands it sent, which enter the link at that sim time.
+depend on machine load: each tick the world steps, then one sample (`fleetplan/<fleet>/sim/steps`,
+`fleetplan.steps/1`, see fleetplan.fleet.lockstep) reaches every live agent with, for each
+vehicle, all its readings of the tick and the messages that reached it (`fleetplan.step/1`);
+each agent answers for itself with its actuators (`fleetplan.act/1` on `.../sim/<name>/act`) and
+the world waits for every answer before the next tick. Every `sync_s` of sim time the dispatcher
+is asked too (`fleetplan/<fleet>/dispatcher/tick`, with the ship's reports) — while the agents
+step, when nothing it sends can arrive within the tick — and answers with the commands it sent,
+which enter the link at that sim time.
 
 The simulator is the ship's modem: commands published to a vehicle or the fleet are carried to
 each vehicle through sim_stub's acoustic link model (TDMA slots, bytes per slot, loss with range,
 sound-speed delay; the radio when both ends are at the surface), the compact frame when the
 vehicle is submerged. Vehicles' reports to each other cross the same link. Faults: `lose` ends
 the agent (the world stops the vehicle), `mute` cuts its link, `ship-late` is the ship's lateness.
+
+MAVLink vehicles (`mavlink={"auv2": "udpin:127.0.0.1:14562"}`, `fleetplan sim --mavlink`) are
+not in the agents' lockstep (no step/act): each speaks MAVLink on its own connection from this process
+(fleetplan.mavlink.world_vehicle: heartbeat as a submarine, the mission protocol, telemetry)
+and is flown in the world every tick by an autopilot's guidance over the mission uploaded to it,
+with the native vehicle's filter and controllers. Its bridge (`fleetplan mavlink bridge --sim`)
+is the dispatcher's agent for it and carries the commands over MAVLink, so the modem does not;
+its reports still reach the native vehicles through the acoustic link. With MAVLink vehicles
+the clock is published every tick (their bridges keep the schedule by it), each second of sim
+time every bridge is brought level by a TIMESYNC handshake around a fresh position fix
+(fleetplan.mavlink.world_vehicle.sync_all), and the clock is held at a vehicle's launch time
+until its MISSION_START is in: so the MAVLink side is as deterministic in sim time as the rest.
+A `lose` fault silences the vehicle: its bridge reports it lost when the heartbeats stop.
 """
 
 from __future__ import annotations
@@ -36,12 +51,23 @@ import zenoh
 from fleetplan.bus import keys, messages
 from fleetplan.bus.session import open_session
 from fleetplan.fleet.faults import Fault, lose_time, muted, sim_overrides
+from fleetplan.fleet.lockstep import decode_act, encode_steps
+from fleetplan.fleet.retiming import retime_of_command
 from fleetplan.fleet.wire import dumps, payload_bytes
 from fleetplan.vehicle_io import Actuators
 
 REPORT_BYTES = 32
 END_MARGIN_S = 300.0
 STEP_TIMEOUT_S = 20.0
+START_WAIT_S = 5.0          # a MAVLink vehicle's start, awaited at its launch time (wall s)
+
+
+def _command_of(payload: str) -> str | None:
+    try:
+        doc = json.loads(payload)
+    except ValueError:
+        return None
+    return doc.get("command") if isinstance(doc, dict) else None
 
 
 def _tick_s(world) -> float:
@@ -52,6 +78,15 @@ def _tick_s(world) -> float:
         return float(_tick(world, AgentConfig.for_vehicle(world.vehicle_params)))
     except ImportError:
         return float(world.dt)
+
+
+def _preload_flush() -> None:
+    """What the world's end-of-run processing imports (scipy.signal: ~2 s of CPU), imported
+    while the agents load their missions rather than inside the run's timed lockstep."""
+    try:
+        import scipy.signal  # noqa: F401
+    except ImportError:
+        pass
 
 
 class AgentRecord:
@@ -83,7 +118,7 @@ class SimNode:
     def __init__(self, plan, fleet: str, *, listen: list[str], seed: int = 0, faults: list[Fault] = (),
                  sim_config=None, config_file=None, out: Path | None = None, sync_s: float = 1.0,
                  tick_s: float | None = None, t_stop: float | None = None, log=None, picture: bool = False,
-                 progress=None) -> None:
+                 progress=None, mavlink: dict[str, str] | None = None) -> None:
         from fleetplan.dryrun import sim_config_for
         from sim_stub.config import load_sim_config
         from sim_stub.world import World
@@ -95,6 +130,17 @@ class SimNode:
         self.world = World.from_plan(plan, sim_config_for(plan, cfg), seed)
         self.drivers = self.world.drivers()
         self.tick_s = tick_s or _tick_s(self.world)
+        # MAVLink vehicles: flown in the world by their autopilot, on their own link; no lockstep
+        self.mav_devices = dict(mavlink or {})
+        self.native = [n for n in self.names if n not in self.mav_devices]
+        self.mav: dict = {}
+        self.clock = None
+        self._deploy_seen = False
+        self._start_held: set[str] = set()
+        # UPDATEs (re-timings) the dispatcher sent each MAVLink vehicle, and their outcomes as
+        # its bridge reported them: the clock waits for the re-upload (`_await_mavlink_updates`)
+        self._mav_updates = {n: 0 for n in self.mav_devices}
+        self._mav_outcomes = {n: 0 for n in self.mav_devices}
         t_last = max((v.waypoints[-1].t for v in plan.vehicles if v.waypoints), default=self.world.t)
         self.t_stop = t_last + END_MARGIN_S if t_stop is None else t_stop
         self.sync_s = sync_s
@@ -110,14 +156,56 @@ class SimNode:
         self.messages = {"sent": 0, "delivered": 0, "lost": 0, "commands_relayed": 0, "command_bytes": []}
         self.lock = threading.Lock()
         self.dispatch_report: dict = {}
+        # the re-timings the dispatcher sent, as this modem carried them: complete when the
+        # summary is written (the dispatcher's own account comes last, over the network)
+        self.retimed: list[dict] = []
+        if self.mav_devices:
+            self._open_mavlink()    # listening before the router, so a bridge never finds it closed
         self.session = s = open_session(mode="router", listen=listen, config_file=config_file)
         self.clock_pub = s.declare_publisher(keys.sim_clock(fleet))
-        self._step_all = f"{keys.PREFIX}/{fleet}/sim/*/step"
+        # the lockstep (fleetplan.fleet.lockstep): one sample out per tick, one back per agent
+        self._tick = 0
+        self._acts: dict[str, dict] = {}
+        self._awaiting: set[str] = set()
+        self._acts_in = threading.Condition(threading.Lock())
+        self.steps_pub = s.declare_publisher(keys.sim_steps(fleet), express=True,
+                                             congestion_control=zenoh.CongestionControl.BLOCK)
+        self._act_sub = s.declare_subscriber(f"{keys.PREFIX}/{fleet}/sim/*/act", self._on_act)
         self.ship_pub = s.declare_publisher(keys.ship_nav(fleet))
-        self._decl = [s.declare_queryable(keys.sim(fleet, n, "config"), self._on_config) for n in self.names]
+        self._decl = [s.declare_queryable(keys.sim(fleet, n, "config"), self._on_config) for n in self.native]
         self._decl += [s.declare_subscriber(keys.fleet_cmd(fleet), self._on_cmd),
                        s.declare_subscriber(keys.all_vehicles(fleet, "cmd"), self._on_cmd),
                        s.liveliness().declare_subscriber(keys.alive(fleet), self._on_alive, history=True)]
+        self._decl += [s.declare_subscriber(keys.vehicle(fleet, n, "status"), self._on_mavlink_status)
+                       for n in self.mav_devices]
+
+    def _open_mavlink(self) -> None:
+        from fleetplan.agent.agent import Agent, AgentConfig
+        from fleetplan.clock import SimClock
+        from fleetplan.dryrun import nav_config, ship_transponders
+        from fleetplan.mavlink.world_vehicle import WorldMavlinkVehicle
+
+        plan, world = self.plan, self.world
+        self.clock = SimClock(world.t)
+        # deployed (helm and controllers running) from the start: the autopilot's guidance holds
+        # the vehicle stopped until it is armed and started in AUTO over MAVLink
+        acfg = replace(AgentConfig.for_vehicle(world.vehicle_params), deploy_time_s=None,
+                       ship_transponders=ship_transponders(plan))
+        for k, (n, device) in enumerate(sorted(self.mav_devices.items())):
+            vp = plan.vehicle(n)
+
+            def agent(helm, n=n, vp=vp):
+                return Agent(n, helm, self.drivers[n], self.clock, nav=nav_config(plan, world, vp), config=acfg,
+                             origin=plan.origin)
+            try:
+                self.mav[n] = WorldMavlinkVehicle(plan, n, device, agent=agent, clock=self.clock, system=1 + k,
+                                                  log=self.log).start()
+            except Exception as exc:     # a port in use, a bad connection string
+                from fleetplan.errors import UserError
+                self.close()
+                raise UserError(f"cannot open MAVLink connection '{device}' for {n}: {exc}",
+                                key="mavlink") from None
+            self.log(f"sim: {n} is a MAVLink vehicle on {device} (system {1 + k})")
 
     # -- callbacks ------------------------------------------------------------------------
     def _on_config(self, query) -> None:
@@ -154,7 +242,7 @@ class SimNode:
             pass
         link = self.world.link
         for dst in dsts:
-            if dst in self.lost or muted(self.faults, dst, now):
+            if dst in self.lost or dst in self.mav or muted(self.faults, dst, now):
                 continue
             submerged = self.world.position(dst, now)[2] >= 0.5
             if submerged and acoustic is not None:
@@ -170,12 +258,61 @@ class SimNode:
                 continue
             self.inbox.append((when, dst, item))
 
+    # -- the agents' lockstep -------------------------------------------------------------------
+    def _exchange(self, now: float, steps: dict[str, dict]) -> dict[str, dict]:
+        """Publish one tick's steps; wait (no polling) until every agent stepped has answered, or
+        STEP_TIMEOUT_S passes; return the answers by vehicle (a missing one: that agent is gone)."""
+        if not steps:
+            return {}
+        with self._acts_in:
+            self._tick += 1
+            self._acts = {}
+            self._awaiting = set(steps)
+            tick = self._tick
+        self.steps_pub.put(encode_steps(now, tick, steps))
+        deadline = time.monotonic() + STEP_TIMEOUT_S
+        with self._acts_in:
+            while self._awaiting:
+                left = deadline - time.monotonic()
+                if left <= 0 or not self._acts_in.wait(left):
+                    break
+            self._awaiting = set()
+            return dict(self._acts)
+
+    def _on_act(self, sample) -> None:
+        try:
+            r = decode_act(payload_bytes(sample))
+        except messages.BadMessage:
+            return
+        with self._acts_in:
+            if r["tick"] != self._tick or r["vehicle"] not in self._awaiting:
+                return              # a late answer to an earlier tick, or not asked for
+            self._acts[r["vehicle"]] = r
+            self._awaiting.discard(r["vehicle"])
+            if not self._awaiting:
+                self._acts_in.notify()
+
     # -- the dispatcher's lockstep ------------------------------------------------------------
     def _sync(self, now: float, ship_rows: list[dict], *, end: bool = False, timeout: float = STEP_TIMEOUT_S):
+        return self._sync_end(self._sync_begin(now, ship_rows, end=end, timeout=timeout), now)
+
+    def _pipelined_sync(self) -> bool:
+        """Whether the dispatcher's tick may run while the agents step (see `run`): exactly
+        equivalent when nothing it sends at t can arrive at t (the radio's latency and the
+        modem's slot are both > 0), and without MAVLink vehicles (their start follows DEPLOY)."""
+        return not self.mav and float(self.world.link.cfg.get("radio_latency_s", 0.0)) > 0.0
+
+    def _sync_begin(self, now: float, ship_rows: list[dict], *, end: bool = False,
+                    timeout: float = STEP_TIMEOUT_S):
+        """The dispatcher's tick asked for (a query's reply handler; answered in `_sync_end`)."""
         req = {"schema": "fleetplan.clock/1", "t": now, "ship": ship_rows, "end": end,
                "lost": sorted(self.lost)}
+        return self.session.get(keys.dispatcher(self.fleet, "tick"), payload=dumps(req), timeout=timeout)
+
+    def _sync_end(self, handler, now: float):
+        """The dispatcher's answer: the commands it sent enter the link at `now`."""
         got = None
-        for reply in self.session.get(keys.dispatcher(self.fleet, "tick"), payload=dumps(req), timeout=timeout):
+        for reply in handler:
             if reply.ok is not None:
                 try:
                     got = json.loads(reply.ok.payload.to_bytes())
@@ -184,6 +321,13 @@ class SimNode:
         if got is None:
             return None
         for c in got.get("commands", []):
+            if self.mav:
+                self._count_mavlink_update(str(c["key"]), str(c["payload"]))
+            if self.mav and not self._deploy_seen:
+                self._deploy_seen = _command_of(str(c["payload"])) == "DEPLOY"
+            rt = retime_of_command(str(c["payload"]))
+            if rt is not None and rt not in self.retimed:
+                self.retimed.append(rt)
             self._relay(str(c["key"]), str(c["payload"]).encode(), now)
         with self.lock:
             queued, self.cmd_queue = self.cmd_queue, []
@@ -202,6 +346,83 @@ class SimNode:
                 return
             time.sleep(0.005)
         self.log(f"sim: the dispatcher did not report {', '.join(sorted(names))} lost within {timeout_s:g} s")
+
+    def _count_mavlink_update(self, key: str, payload: str) -> None:
+        if _command_of(payload) != "UPDATE":
+            return
+        name = keys.name_from_key(key)
+        with self.lock:
+            for n in self._mav_updates:
+                if name is None or name == n:
+                    self._mav_updates[n] += 1
+
+    def _on_mavlink_status(self, sample) -> None:
+        try:
+            doc = json.loads(payload_bytes(sample))
+        except ValueError:
+            return
+        if isinstance(doc, dict) and doc.get("command") == "UPDATE" and doc.get("name") in self._mav_outcomes:
+            with self.lock:
+                self._mav_outcomes[doc["name"]] += 1
+
+    def _await_mavlink_updates(self, now: float, active: list[str], timeout_s: float = 15.0) -> None:
+        """Hold the clock until every MAVLink vehicle's bridge has carried out the UPDATEs sent
+        to it (a re-timing: the new mission uploaded, verified and resumed, in wall time), then
+        bring the links level (`sync_all`), so the new mission starts at the same sim time in
+        every run."""
+        from fleetplan.mavlink.world_vehicle import sync_all
+
+        def behind():
+            with self.lock:
+                return [n for n in self.mav if n in active and self._mav_outcomes[n] < self._mav_updates[n]]
+        waiting = behind()
+        if not waiting:
+            return
+        deadline = time.monotonic() + timeout_s
+        while behind() and time.monotonic() < deadline:
+            self.clock_pub.put(dumps({"schema": "fleetplan.clock/1", "t": now}))
+            time.sleep(0.005)
+        late = behind()
+        if late:
+            self.log(f"sim: no UPDATE outcome from {', '.join(late)}'s bridge within {timeout_s:g} s")
+            with self.lock:
+                for n in late:
+                    self._mav_outcomes[n] = self._mav_updates[n]      # do not wait for it again
+        sync_all([self.mav[n] for n in waiting if self.mav[n].world_fixes and self.mav[n].guidance.started])
+
+    def _hold_for_start(self, n: str, now: float, timeout_s: float = START_WAIT_S) -> None:
+        """Hold the clock at a MAVLink vehicle's launch time until its bridge has started it
+        (MAV_CMD_MISSION_START, sent when the bridge sees the clock pass the plan's launch):
+        the command travels in wall time, and sim time must not run on meanwhile, or the
+        vehicle's start would lag by the machine's latency times the run's speed-up."""
+        mv = self.mav[n]
+        if (n in self._start_held or not self._deploy_seen or mv.start_acked
+                or now < mv.guidance.vehicle.waypoints[0].t):
+            return
+        self._start_held.add(n)
+        deadline = time.monotonic() + timeout_s
+        while not mv.start_acked and time.monotonic() < deadline:
+            self.clock_pub.put(dumps({"schema": "fleetplan.clock/1", "t": now}))
+            time.sleep(0.005)
+        if not mv.start_acked:
+            self.log(f"sim: {n} (MAVLink) was not started within {timeout_s:g} s of its launch time")
+
+    def _send_report(self, n: str, rep: dict | None, active: list[str], now: float) -> None:
+        """A vehicle's nav report to the others, through the acoustic link model."""
+        if rep is None:
+            return
+        link = self.world.link
+        row = {"t": rep["t"], "name": n, "north_m": rep["north"], "east_m": rep["east"],
+               "depth_m": rep["depth"], "heading_deg": rep["heading_deg"], "speed_mps": rep["speed"]}
+        for dst in active:
+            if dst == n or dst in self.mav or muted(self.faults, dst, now):
+                continue
+            self.messages["sent"] += 1
+            when = link.send(REPORT_BYTES, n, dst, now)
+            if when is None:
+                self.messages["lost"] += 1
+                continue
+            self.inbox.append((when, dst, {"kind": "reading", "stream": "node_report", "row": row}))
 
     def _ship_rows(self, t_a: float, t_b: float) -> list[dict]:
         """The ship's GPS reports in (t_a, t_b], as it publishes them on ship/nav."""
@@ -236,9 +457,13 @@ class SimNode:
     # -- the run ----------------------------------------------------------------------------
     def run(self, ready_timeout_s: float = 60.0) -> dict:
         from fleetplan.dryrun import DryRunResult
+        from fleetplan.mavlink.world_vehicle import sync_all
 
         world, link = self.world, self.world.link
+        _preload_flush()
         self.wait_ready(ready_timeout_s)
+        for mv in self.mav.values():
+            mv.world_fixes = True      # from now on, position fixes go out in the lockstep (`sync`)
         t_start = world.t
         frame = link.cfg["slot_s"] * len(link.nodes)
         next_report = {n: link.slot_start(n, world.t) for n in self.names}
@@ -248,9 +473,10 @@ class SimNode:
         records: dict[str, AgentRecord] = {}
         active = list(self.names)
         done = {n: False for n in self.names}
+        pending_sync = None
         wall0 = time.perf_counter()
         cpu0 = time.process_time()
-        prof = {"world_s": 0.0, "lockstep_s": 0.0, "ticks": 0}
+        prof = {"world_s": 0.0, "lockstep_s": 0.0, "ticks": 0, "mavlink_step_s": 0.0, "mavlink_sync_s": 0.0}
         while world.t < self.t_stop - 1e-9 and active:
             a = time.perf_counter()
             world.step(self.tick_s)
@@ -261,15 +487,52 @@ class SimNode:
                 if lose_at[n] is not None and now >= lose_at[n]:
                     world.lose(n, lose_at[n])
                     dying.add(n)
+            if self.mav:
+                self.clock.advance_to(now)
+                mav_sync = now >= next_sync - 1e-9
+                # the bridges follow this clock: every tick
+                self.clock_pub.put(dumps({"schema": "fleetplan.clock/1", "t": now}))
+                for n in [n for n in active if n in self.mav]:
+                    if n in dying:
+                        self.mav[n].lose()            # its heartbeat stops: the bridge reports it lost
+                        self.lost[n] = lose_at[n]
+                        active.remove(n)
+                        self.log(f"sim: {n} (MAVLink) lost at t = {lose_at[n]:.1f} s (fault)")
+                        continue
+                    self._hold_for_start(n, now)
+                    mv = self.mav[n]
+                    c = time.perf_counter()
+                    mv.step()
+                    done[n] = mv.done
+                    prof["mavlink_step_s"] += time.perf_counter() - c
+                syncing = [mv for n, mv in self.mav.items() if n in active and mav_sync and mv.world_fixes
+                           and mv.guidance.started and not mv.done]
+                if syncing:
+                    c = time.perf_counter()
+                    for mv, synced in zip(syncing, sync_all(syncing)):
+                        if not synced:
+                            # no answer: its fixes go out at the vehicle's own rate again, unsynchronised
+                            mv.world_fixes = False
+                            self.log(f"sim: {mv.name}'s bridge stopped answering TIMESYNC at t = {now:.1f} s; "
+                                     "its vehicle runs on outside the lockstep")
+                    prof["mavlink_sync_s"] += time.perf_counter() - c
             if now >= next_sync - 1e-9:
                 rows = self._ship_rows(last_ship_t, now)
                 last_ship_t = now
                 for r in rows:
                     self.ship_pub.put(dumps(r))
                 self.clock_pub.put(dumps({"schema": "fleetplan.clock/1", "t": now}))
-                self._sync(now, rows)
+                # the dispatcher works while the agents step (its commands, sent at `now`, can
+                # reach no vehicle before the next tick): ~2 ms a second of sim time saved
+                if self._pipelined_sync():
+                    pending_sync = self._sync_begin(now, rows)
+                else:
+                    self._sync(now, rows)
+                    if self.mav:
+                        self._await_mavlink_updates(now, active)
                 next_sync += self.sync_s
-            due: dict[str, list] = {n: [] for n in active}
+            lockstep = [n for n in active if n not in self.mav]
+            due: dict[str, list] = {n: [] for n in lockstep}
             if self.inbox:
                 keep = []
                 for item in self.inbox:
@@ -287,29 +550,20 @@ class SimNode:
                     next_report[n] = link.slot_start(n, now + 0.5 * frame)
             b = time.perf_counter()
             steps = {}
-            for n in active:
+            for n in lockstep:
                 readings = [[r.stream, r.row] for r in self.drivers[n].read()]
                 steps[n] = {"schema": "fleetplan.step/1", "vehicle": n, "t": now, "readings": readings,
                             "inbox": due[n], "want_report": want[n], "link": not muted(self.faults, n, now),
                             "die": n in dying}
-            # one query reaches every agent (each answers for itself): one fan-out per tick
-            batch = {"schema": "fleetplan.steps/1", "t": now, "steps": steps}
-            replies = {}
-            for reply in self.session.get(self._step_all,
-                                          payload=dumps(batch), target=zenoh.QueryTarget.ALL,
-                                          consolidation=zenoh.ConsolidationMode.NONE, timeout=STEP_TIMEOUT_S):
-                if reply.ok is not None:
-                    try:
-                        r = messages.validate(json.loads(reply.ok.payload.to_bytes()), expect="fleetplan.act/1")
-                    except (ValueError, messages.BadMessage):
-                        continue
-                    if r["vehicle"] in steps:
-                        replies[r["vehicle"]] = r
-                if len(replies) == len(steps):
-                    break
+            replies = self._exchange(now, steps)
+            if pending_sync is not None:
+                self._sync_end(pending_sync, now)
+                pending_sync = None
             prof["lockstep_s"] += time.perf_counter() - b
             prof["ticks"] += 1
-            for n in list(active):
+            for n in [n for n in self.mav if n in active and want[n] and not self.mav[n].done]:
+                self._send_report(n, self.mav[n].agent.report(), active, now)
+            for n in lockstep:
                 r = replies.get(n)
                 if n in dying:
                     self.lost[n] = lose_at[n]
@@ -327,22 +581,11 @@ class SimNode:
                     continue
                 self.drivers[n].command(Actuators(r["rpm"], r["rudder_rad"], r["elevator_rad"]))
                 done[n] = r["done"]
-                rep = r.get("report")
-                if rep is None or r["done"] or muted(self.faults, n, now):
+                if r["done"] or muted(self.faults, n, now):
                     continue
-                row = {"t": rep["t"], "name": n, "north_m": rep["north"], "east_m": rep["east"],
-                       "depth_m": rep["depth"], "heading_deg": rep["heading_deg"], "speed_mps": rep["speed"]}
-                for dst in active:
-                    if dst == n or muted(self.faults, dst, now):
-                        continue
-                    self.messages["sent"] += 1
-                    when = link.send(REPORT_BYTES, n, dst, now)
-                    if when is None:
-                        self.messages["lost"] += 1
-                        continue
-                    self.inbox.append((when, dst, {"kind": "reading", "stream": "node_report", "row": row}))
+                self._send_report(n, r.get("report"), active, now)
             if dying:
-                self._await_loss_seen(dying, now)
+                self._await_loss_seen(dying, now, timeout_s=10.0 if dying & set(self.mav) else 3.0)
             if self.progress is not None:
                 self.progress.update(now - t_start, f"t = {now:7.0f} s")
             if active and all(done[n] for n in active):
@@ -351,15 +594,24 @@ class SimNode:
         wall_s = time.perf_counter() - wall0
         cpu_s = time.process_time() - cpu0
         # the dispatcher's account first: agents leaving after the run are not losses
-        got = self._sync(world.t, [], end=True) or {}
+        got = {}
+        for _ in range(3):
+            got = self._sync(world.t, [], end=True) or {}
+            if "report" in got:
+                break
         self.dispatch_report = got.get("report", {})
-        for n in active:
+        for n in self.mav:
+            records[n] = self.mav[n]
+        for n in [n for n in active if n not in self.mav]:
             for reply in self.session.get(keys.sim(self.fleet, n, "finish"), timeout=STEP_TIMEOUT_S):
                 if reply.ok is not None:
                     records[n] = AgentRecord(json.loads(reply.ok.payload.to_bytes()))
         for n in self.names:
             records.setdefault(n, AgentRecord({"name": n}))
-        result = DryRunResult(self.flown_plan(), world, records, {n: records[n].mission for n in self.names},
+        missions = {n: (f"// {n} is a MAVLink vehicle: no behaviours; its mission is mission.waypoints "
+                        f"({len(self.mav[n].server.items)} items as uploaded, QGC WPL 110)\n"
+                        if n in self.mav else records[n].mission) for n in self.names}
+        result = DryRunResult(self.flown_plan(), world, records, missions,
                               seed=self.seed, t_start=t_start)
         result.wall_s, result.t_end, result.sim_s = wall_s, world.t, world.t - t_start
         # the simulator's own CPU time (the agents' is theirs, in their processes)
@@ -368,6 +620,8 @@ class SimNode:
         result.messages = dict(self.messages, command_bytes_max=max(sizes, default=0))
         result.profile = {"world_s": prof["world_s"], "lockstep_s": prof["lockstep_s"], "tick_s": self.tick_s,
                           "ticks": prof["ticks"]}
+        if self.mav:
+            result.profile.update(mavlink_step_s=prof["mavlink_step_s"], mavlink_sync_s=prof["mavlink_sync_s"])
         steps = [a.profile for a in records.values() if a.profile]
         result.profile["agents_step_s"] = sum(p.get("step_s", 0.0) for p in steps)
         self.result = result
@@ -380,7 +634,7 @@ class SimNode:
         from fleetplan.fleet.retiming import apply_retime
 
         plan = self.plan
-        for r in self.dispatch_report.get("retimed", []):
+        for r in self.retimed:
             try:
                 plan = apply_retime(plan, self.plan, t_now=float(r["t"]), pass_index=int(r["pass"]),
                                     delta_s=float(r["delta_s"]))
@@ -397,8 +651,16 @@ class SimNode:
         summary["fleet"] = self.fleet
         summary["faults"] = [f.text() for f in self.faults]
         summary["lost"] = rep.get("lost", [{"vehicle": n, "t": t} for n, t in sorted(self.lost.items())])
-        summary["retimed"] = rep.get("retimed", [])
+        summary["retimed"] = list(self.retimed)
         rejected = {n: int(a.tally.get("rejected", 0)) for n, a in result.agents.items()}
+        if self.mav:
+            from fleetplan.mavlink.download import save_wpl
+            summary["mavlink"] = {}
+            for n, mv in self.mav.items():
+                summary["mavlink"][n] = mv.record()
+                summary.setdefault("vehicles", {}).setdefault(n, {})["source"] = "mavlink"
+                if mv.server.items:
+                    save_wpl(mv.server.items, self.out / "vehicles" / n / "mission.waypoints")
         summary["rejected_messages"] = rejected
         for n, a in result.agents.items():
             v = summary.setdefault("vehicles", {}).setdefault(n, {})
@@ -413,6 +675,8 @@ class SimNode:
         return summary
 
     def close(self) -> None:
+        for mv in self.mav.values():
+            mv.close()
         try:
             self.session.close()
         except Exception:

@@ -5,7 +5,8 @@
 `upload` runs the mission protocol from the ground side (upload, download, verify, clear);
 `download` saves what a vehicle holds as QGC WPL 110; `telemetry` turns the vehicle's stream
 into the fleet's nav and status reports on Zenoh; `bridge` ties them together for one vehicle
-in a dispatch; `vehicle` is a simulated MAVLink vehicle for dry runs and tests.
+in a dispatch; `vehicle` is a simulated MAVLink vehicle for dry runs and tests;
+`world_vehicle` serves a vehicle of the simulator's world over MAVLink (`fleetplan sim --mavlink`).
 
 MAVLink 2 is needed (MISSION_ITEM_INT with mission_type): pymavlink reads MAVLINK20 from the
 environment when `mavutil` is first imported, so it is set here, before any module of ours

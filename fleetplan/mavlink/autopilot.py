@@ -30,21 +30,28 @@ LOOKAHEAD_S = 3.0       # lookahead along the leg, in seconds of travel (ArduPil
 MIN_LOOKAHEAD_M = 3.0
 
 
+def mission_targets(items, origin) -> list[tuple]:
+    """(item, north, east, depth) per mission item in the plan frame; None for non-NAV items."""
+    out = []
+    for it in items:
+        if it.command == mav.MAV_CMD_NAV_WAYPOINT and it.is_global:
+            n, e, _ = geodetic_to_ned(it.lat, it.lon, origin)
+            out.append((it, float(n), float(e), -float(it.z)))
+        else:
+            out.append((it, None, None, None))
+    return out
+
+
 class AutopilotGuidance:
     def __init__(self, plan: Plan, name: str, *, keep_schedule: bool = True, cruise_mps: float = 1.0,
-                 command_period_s: float = 1.0) -> None:
+                 command_period_s: float = 1.0, items=None) -> None:
         self.name = name
         self.bb = Blackboard(name)
         self.behaviors: list = []
         self.vehicle = plan.vehicle(name)
-        self.items = plan_mission(plan, self.vehicle)
-        self.targets = []
-        for it in self.items:
-            if it.command == mav.MAV_CMD_NAV_WAYPOINT and it.is_global:
-                n, e, _ = geodetic_to_ned(it.lat, it.lon, plan.origin)
-                self.targets.append((it, float(n), float(e), -float(it.z)))
-            else:
-                self.targets.append((it, None, None, None))
+        self.origin = plan.origin
+        self.items = plan_mission(plan, self.vehicle) if items is None else list(items)
+        self.targets = mission_targets(self.items, plan.origin)
         self.schedule = Schedule.for_plan(plan, self.vehicle) if keep_schedule else None
         self.command_period_s = command_period_s
         self.seq = 1

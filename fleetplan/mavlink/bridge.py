@@ -296,7 +296,10 @@ class MavlinkBridge:
             return
         if msg["vehicle"] not in ("*", self.name):
             return
-        ok, reason = self.command(msg["command"], msg.get("updates"))
+        updates = dict(msg.get("updates") or {})
+        if isinstance(msg.get("retime"), dict) and "retime" not in updates:
+            updates["retime"] = msg["retime"]      # a re-timing carried beside behaviour updates
+        ok, reason = self.command(msg["command"], updates)
         self.event(f"command {msg['command']}: {'ok' if ok else reason}")
         if self.telemetry is not None:
             self.telemetry.publish_status({"command": msg["command"], "command_ok": ok, "reason": reason})
@@ -373,7 +376,7 @@ class MavlinkBridge:
     def _keep_schedule(self, view, t: float) -> None:
         """On each position fix (telemetry thread): a speed command when one is due."""
         if (self.schedule is None or self.plan is None or state_of(view) != "deployed"
-                or t - self._last_speed_t < self.schedule_period_s):
+                or t - self._last_speed_t < self.schedule_period_s - 1e-3):
             return
         self._last_speed_t = t
         n, e, _ = geodetic_to_ned(view.lat, view.lon, self.plan.origin)
@@ -400,7 +403,8 @@ class MavlinkBridge:
             origin=self.plan.origin if self.plan else None, vehicle=self.vehicle, items=self.items,
             lost_after_s=self.lost_after_s, rx_lock=self.rx_lock, on_position=self._keep_schedule,
             sign_lock=self.sign_lock, rejected=lambda: self.rejected,
-            loaded=lambda: self.loaded is not None).start()
+            loaded=lambda: self.loaded is not None,
+            periods_on_clock=isinstance(self.clock, SimClockFollower)).start()
 
         def in_thread(fn):
             # commands wait for COMMAND_ACKs: not on Zenoh's callback thread

@@ -61,10 +61,18 @@ def open_connection(device: str, *, source_system: int = GCS_SYSTEM,
             raise UserError(f"'{device}': baud rate must be a number", key="device")
         baud = int(b)
     try:
-        return mavutil.mavlink_connection(dev, baud=baud, source_system=source_system,
+        conn = mavutil.mavlink_connection(dev, baud=baud, source_system=source_system,
                                           source_component=source_component, autoreconnect=False)
     except Exception as exc:   # pymavlink raises socket, serial and its own errors here
         raise UserError(f"cannot open MAVLink connection '{device}': {exc}", key="device") from None
+    if isinstance(conn, mavutil.mavtcp):
+        # pymavlink prints "EOF on TCP socket" and carries on reading the closed socket (a busy
+        # loop); a vehicle that closed its TCP link is a failed link, reported as such
+        def eof():
+            raise ConnectionError(f"{device}: the vehicle closed the TCP connection")
+        conn.handle_eof = eof
+        conn.handle_disconnect = eof
+    return conn
 
 
 class Link:
@@ -79,7 +87,7 @@ class Link:
         self._last_hb = 0.0
         self.last_heartbeat = None          # the vehicle's latest HEARTBEAT, and when (monotonic s)
         self.last_heartbeat_at: float | None = None
-        self.backlog_types = {"STATUSTEXT"}
+        self.backlog_types = {"STATUSTEXT", "TIMESYNC"}
         self._backlog: collections.deque = collections.deque(maxlen=64)
 
     @classmethod

@@ -27,7 +27,7 @@ from fleetplan.mavlink.vehicle import P_SURFACE_HPA, RHO_G
 from fleetplan.plan import VehiclePlan
 
 TELEMETRY_TYPES = ["HEARTBEAT", "GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "SCALED_PRESSURE",
-                   "SCALED_PRESSURE2", "MISSION_CURRENT", "STATUSTEXT"]
+                   "SCALED_PRESSURE2", "MISSION_CURRENT", "STATUSTEXT", "TIMESYNC"]
 LOST_AFTER_S = 3.0
 
 
@@ -166,12 +166,16 @@ class TelemetryPublisher:
                  vehicle: VehiclePlan | None = None, items: list[WireItem] | None = None,
                  nav_hz: float = 2.0, status_hz: float = 1.0, lost_after_s: float = LOST_AFTER_S,
                  rx_lock: threading.Lock | None = None, on_position=None,
-                 sign_lock: threading.Lock | None = None, rejected=lambda: 0, loaded=lambda: True) -> None:
+                 sign_lock: threading.Lock | None = None, rejected=lambda: 0, loaded=lambda: True,
+                 periods_on_clock: bool = False) -> None:
         self.link, self.name = link, keys.check_name("vehicle", name)
         self.session, self.fleet, self.signer, self.clock = session, fleet, signer, clock
         self.origin, self.vehicle, self.items = origin, vehicle, list(items or [])
         self.nav_period, self.status_period = 1.0 / nav_hz, 1.0 / status_hz
         self.lost_after_s = lost_after_s
+        # nav and status rates by `clock` (a dry run's sim time) instead of the wall; loss stays
+        # a matter of wall time (heartbeats that stop arriving)
+        self.periods_on_clock = periods_on_clock
         self.rx_lock = rx_lock or threading.Lock()
         # sign and send under one lock: reports from several threads (telemetry, commands)
         # must leave in sequence-number order, or a receiver's replay check drops them
@@ -186,7 +190,7 @@ class TelemetryPublisher:
         self._token = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._next_nav = self._next_status = 0.0
+        self._next_nav = self._next_status = self._next_status_wall = -math.inf
         self.published = {"nav": 0, "status": 0}
         self.errors: list[str] = []
 
@@ -217,6 +221,12 @@ class TelemetryPublisher:
             msg = self.link.recv(TELEMETRY_TYPES, timeout_s)
         now = time.monotonic()
         before = self.view
+        if msg is not None and msg.get_type() == "TIMESYNC":
+            if msg.tc1 == 0:
+                # a request: answer with our time (ns), as ground stations do; the answer leaves
+                # after everything read before it has been handled (a dry run's lockstep uses that)
+                self.link.send("timesync", int(self.clock.now() * 1e9), int(msg.ts1))
+            msg = None
         if msg is not None:
             self.view = fold(self.view, msg, now)
         hb_at = self.link.last_heartbeat_at
@@ -228,7 +238,7 @@ class TelemetryPublisher:
             self.view = v = replace(v, lost=True)
             self._alive(False)
             self.publish_status({"reason": f"no heartbeat for {now - before.last_heartbeat:.1f} s"})
-            self._next_status = now + self.status_period
+            self._next_status = (self.clock.now() if self.periods_on_clock else now) + self.status_period
             return
         if v.last_heartbeat is not None and not v.lost:
             self._alive(True)
@@ -236,15 +246,18 @@ class TelemetryPublisher:
             return
         if msg is not None and msg.get_type() == "GLOBAL_POSITION_INT" and self.on_position is not None:
             self.on_position(v, self.clock.now())
-        if msg is not None and msg.get_type() == "GLOBAL_POSITION_INT" and now >= self._next_nav:
+        tick = self.clock.now() if self.periods_on_clock else now
+        if msg is not None and msg.get_type() == "GLOBAL_POSITION_INT" and tick >= self._next_nav:
             nav = nav_message(self.name, v, self.clock.now(), self.origin)
             if nav is not None:
                 self._put(self._nav_pub, nav, "nav")
-                self._next_nav = now + self.nav_period
+                self._next_nav = tick + self.nav_period
         changed = (state_of(v) != state_of(before) or v.seq != before.seq or v.texts != before.texts)
-        if v.last_heartbeat is not None and (changed or now >= self._next_status):
+        if v.last_heartbeat is not None and (changed or tick >= self._next_status
+                                             or (self.periods_on_clock and now >= self._next_status_wall)):
             self.publish_status()
-            self._next_status = now + self.status_period
+            self._next_status = tick + self.status_period
+            self._next_status_wall = now + self.status_period
 
     def _run(self) -> None:
         while not self._stop.is_set():

@@ -44,7 +44,7 @@ def bundled_plan(work: Path) -> Path:
     return out
 
 
-def bench_delivery(plan_dir: Path, work: Path, rounds: int = 6) -> dict:
+def bench_delivery(plan_dir: Path, work: Path, rounds: int = 8) -> dict:
     """7 `fleetplan agent` processes (client mode) through a Python router; the dispatcher here."""
     import subprocess
 
@@ -79,14 +79,37 @@ def bench_delivery(plan_dir: Path, work: Path, rounds: int = 6) -> dict:
             p.wait(10)
         router.close()
     warm = out[1:]
+    load = os.getloadavg()[0]
     transport = _delivery_transport(plan, d)
-    return {"transport_only_ms": transport, "vehicles": len(plan.vehicles), "agent_processes": len(procs), "all_acked_ms": [round(x, 1) for x in out],
-            "median_ms": round(float(np.median(warm)), 1), "max_ms": round(float(max(warm)), 1),
-            "first_ms": round(out[0], 1), "target_ms": 200.0,
+    sign = _sign_cost(d)
+    return {"transport_only_ms": transport, "sign_ms": sign, "vehicles": len(plan.vehicles),
+            "agent_processes": len(procs), "all_acked_ms": [round(x, 1) for x in out],
+            "median_ms": round(float(np.median(out)), 1), "max_ms": round(float(max(out)), 1),
+            "warm_median_ms": round(float(np.median(warm)), 1), "warm_max_ms": round(float(max(warm)), 1),
+            "first_ms": round(out[0], 1), "target_ms": 200.0, "load_avg_1min": round(load, 2),
             "note": "signed mission (behaviour set + the vehicle's part of the plan, ~%d kB) to 7 agent "
                     "processes in parallel through a Python router, each verified, loaded into a helm and "
-                    "acknowledged; median/max over rounds 2.., the first includes each process's warm-up"
+                    "acknowledged (a full load every round: nothing is cached aboard); median/max over all "
+                    "rounds, the first (each process's first mission) included; warm_*: rounds 2.."
                     % (len(json.dumps(d.mission_message(plan.vehicles[0].name))) // 1024)}
+
+
+def _sign_cost(d, rounds: int = 20) -> dict:
+    """The dispatcher's signing of all seven missions, as `deliver` does it (bytes serialised once,
+    one HMAC pass each) and as canonical JSON (the scheme before)."""
+    from fleetplan.bus.auth import canonical
+
+    def best(f):
+        ts = []
+        for _ in range(rounds):
+            t0 = time.perf_counter()
+            f()
+            ts.append((time.perf_counter() - t0) * 1000.0)
+        return round(float(np.median(ts)), 2)
+    bodies = {n: d._mission_body(n) for n in d.names}
+    msgs = {n: d.mission_message(n) for n in d.names}
+    return {"bytes_hmac_all_ms": best(lambda: [d.signer.sign_body(b, t=0.0) for b in bodies.values()]),
+            "canonical_json_once_each_ms": best(lambda: [canonical(dict(m, auth={"seq": 1})) for m in msgs.values()])}
 
 
 def _delivery_transport(plan, d, rounds: int = 20) -> dict:

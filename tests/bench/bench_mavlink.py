@@ -10,8 +10,15 @@
 4. A mixed fleet in process (fleetplan.mavlink.mixed): the dry run all native, and with three
    vehicles flown by the autopilot's guidance over their MAVLink missions + the schedule keeper,
    in the same sim_stub world (current, dynamics, sensors, navigation filter).
+5. A mixed fleet over Zenoh as separate processes (fleetplan.fleet.zenoh_dryrun with
+   `mavlink=`): the Zenoh dry run all native, then with vehicles served over real MAVLink links
+   (UDP and TCP on 127.0.0.1) by the simulator and a bridge process each; coverage and x real
+   time of both, on the small three-vehicle mission (tests/fleet_fixtures.py; also with the ship
+   60 s late at pass 2, so that re-timings go over the links) or, with `--bundled`, the bundled
+   seven-vehicle one.
 
 Run: python tests/bench/bench_mavlink.py   (writes tests/bench/results/mavlink.json)
+     python tests/bench/bench_mavlink.py --only mixed_zenoh [--bundled]   (that part alone, merged in)
 """
 
 from __future__ import annotations
@@ -153,17 +160,72 @@ def mixed_in_process(plan, mavlink=("auv2", "auv4", "auv6"), seed=0) -> dict:
     return out
 
 
+def mixed_zenoh(bundled: bool = False, seed: int = 0) -> dict:
+    """All-native vs mixed Zenoh dry runs of one plan, each a fresh set of processes."""
+    import os
+    import tempfile
+
+    from fleetplan.fleet.zenoh_dryrun import zenoh_dry_run
+    from fleetplan.plan import write_plan
+
+    with tempfile.TemporaryDirectory() as d:
+        d = Path(d)
+        if bundled:
+            plan = bundled_plan()
+            plan_dir = d / "plan"
+            plan_dir.mkdir()
+            write_plan(plan_dir / "plan.json", plan)
+            mavlink = {"auv2": "udp", "auv4": "tcp", "auv6": "udp"}
+        else:
+            from tests.fleet_fixtures import plan_small
+            plan_dir = plan_small(d)
+            mavlink = {"auv2": "udp", "auv3": "tcp"}
+        out = {"mission": "bundled" if bundled else "small (tests/fleet_fixtures.py)", "seed": seed,
+               "mavlink_vehicles": mavlink, "cpus": os.cpu_count(), "load_avg_1min": os.getloadavg()[0]}
+        runs = [("all_native", None, []), ("mixed", mavlink, [])]
+        if not bundled:        # and with the ship 60 s late at pass 2: re-timings over the links
+            runs += [("all_native_ship_late", None, ["ship-late:60@2"]), ("mixed_ship_late", mavlink, ["ship-late:60@2"])]
+        for label, mv, faults in runs:
+            t0 = time.perf_counter()
+            s = zenoh_dry_run(plan_dir, d / label, fleet=f"bench{label.replace('_', '')}", seed=seed, mavlink=mv,
+                              faults=faults, picture=False, timeout_s=1800)
+            out[label] = {"coverage": s["coverage"], "missions_complete": s["missions_complete"],
+                          "vehicles_total": s["vehicles_total"], "sim_s": s["sim_s"], "wall_s": s["wall_s"],
+                          "x_real_time": s["x_real_time"], "process_wall_s": round(time.perf_counter() - t0, 1),
+                          "coverage_per_vehicle": {n: v.get("coverage") for n, v in s["vehicles"].items()},
+                          "nav_error_m": s.get("nav_error_m"), "lost": s.get("lost"),
+                          "retimed": len(s.get("retimed", [])), "faults": faults}
+            if mv:
+                out[label]["mavlink"] = {n: {k: r[k] for k in ("device", "items_held", "uploads",
+                                                               "speed_commands", "t_mission_start", "syncs")}
+                                         for n, r in s.get("mavlink", {}).items()}
+    out["coverage_mixed_minus_native"] = round(out["mixed"]["coverage"] - out["all_native"]["coverage"], 4)
+    return out
+
+
 def main() -> None:
+    import argparse
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--only", choices=("mixed_zenoh",), default=None)
+    ap.add_argument("--bundled", action="store_true", help="mixed_zenoh on the bundled mission")
+    args = ap.parse_args()
+    out = ROOT / "tests" / "bench" / "results" / "mavlink.json"
+    if args.only == "mixed_zenoh":
+        results = json.loads(out.read_text()) if out.exists() else {}
+        results["mixed_zenoh_bundled" if args.bundled else "mixed_zenoh"] = r = mixed_zenoh(args.bundled)
+        print(json.dumps(r, indent=1))
+        out.write_text(json.dumps(results, indent=1) + "\n")
+        return
     t0 = time.perf_counter()
     plan = bundled_plan()
     longest = max(plan.vehicles, key=lambda v: len(v.waypoints))
     items = plan_mission(plan, longest)
     results = {"mission": {"vehicle": longest.name, "items": len(items), "vehicles": len(plan.vehicles)},
                "upload": upload_times(items), "lost": lost_latency(), "schedule": schedule_keeping(plan),
-               "mixed_in_process": mixed_in_process(plan)}
+               "mixed_in_process": mixed_in_process(plan), "mixed_zenoh": mixed_zenoh()}
     results["bench_wall_s"] = round(time.perf_counter() - t0, 1)
     print(json.dumps(results, indent=1))
-    out = ROOT / "tests" / "bench" / "results" / "mavlink.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results, indent=1) + "\n")
 

@@ -1,0 +1,84 @@
+"""The dry run's lockstep on the wire: one sample per tick to every agent, one small sample back from each.
+
+Each tick the simulator publishes a `fleetplan.steps/1` object on `fleetplan/<fleet>/sim/steps`
+carrying every vehicle's `fleetplan.step/1` (its readings and what reached it), and each agent
+answers on `fleetplan/<fleet>/sim/<name>/act` with its actuators (`fleetplan.act/1`), both
+tagged with the tick's number so a late answer is never taken for the next tick's.
+
+The object is ordinary JSON, readable whole by any session on the router, with one addition
+that lets an agent read its own part without parsing the six others': `at` gives each
+vehicle's step as the byte range [start, end) within the text of `steps`, which comes last:
+
+    {"schema":"fleetplan.steps/1","t":12.5,"tick":50,"at":{"auv1":[1,1402],...},"steps":{"auv1":{...},...}}
+
+Publish-subscribe rather than a query fanned out to every agent: no query state, no final
+reply per agent, and the simulator wakes once, when the last answer is in (measured on the
+bundled mission, see tests/bench/bench_fleet.py).
+"""
+
+from __future__ import annotations
+
+import json
+
+from fleetplan.bus import messages
+
+SCHEMA = "fleetplan.steps/1"
+_STEPS = b',"steps":'
+
+
+def _dumps(obj) -> bytes:
+    return json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
+
+
+def encode_steps(t: float, tick: int, steps: dict[str, dict]) -> bytes:
+    """One tick's steps for every vehicle, each findable by its byte range."""
+    at: dict[str, list[int]] = {}
+    parts = [b"{"]
+    pos = 1
+    for k, (name, step) in enumerate(steps.items()):
+        lead = (b"," if k else b"") + _dumps(str(name)) + b":"
+        body = _dumps(step)
+        at[name] = [pos + len(lead), pos + len(lead) + len(body)]
+        parts += (lead, body)
+        pos += len(lead) + len(body)
+    parts.append(b"}")
+    head = _dumps({"schema": SCHEMA, "t": float(t), "tick": int(tick), "at": at})
+    return head[:-1] + _STEPS + b"".join(parts) + b"}"
+
+
+def decode_step(payload: bytes, name: str) -> tuple[int, dict | None]:
+    """(tick, this vehicle's validated `fleetplan.step/1`, or None when the tick is not for it),
+    or `messages.BadMessage`. Reads the header and the vehicle's own range only."""
+    payload = bytes(payload)
+    i = payload.find(_STEPS)
+    try:
+        head = json.loads(payload[:i] + b"}") if i > 0 else None
+    except (ValueError, UnicodeDecodeError):
+        head = None
+    if not isinstance(head, dict) or head.get("schema") != SCHEMA:
+        raise messages.BadMessage(f"not a {SCHEMA} object")
+    tick, at = head.get("tick"), head.get("at")
+    if not isinstance(tick, int) or not isinstance(at, dict):
+        raise messages.BadMessage(f"{SCHEMA}: 'tick' and 'at' are needed")
+    span = at.get(name)
+    if span is None:
+        return tick, None
+    base = i + len(_STEPS)
+    try:
+        a, b = (int(x) for x in span)
+        step = json.loads(payload[base + a: base + b])
+    except (TypeError, ValueError, UnicodeDecodeError):
+        raise messages.BadMessage(f"{SCHEMA}: no readable step for '{name}' at {span!r}") from None
+    return tick, messages.validate(step, expect="fleetplan.step/1")
+
+
+def decode_act(payload: bytes) -> dict:
+    """An agent's validated `fleetplan.act/1` (with its `tick`), or `messages.BadMessage`."""
+    try:
+        msg = json.loads(payload)
+    except (ValueError, UnicodeDecodeError):
+        raise messages.BadMessage("not JSON") from None
+    msg = messages.validate(msg, expect="fleetplan.act/1")
+    if not isinstance(msg.get("tick"), int):
+        raise messages.BadMessage("fleetplan.act/1: 'tick' is needed on the lockstep")
+    return msg
