@@ -339,6 +339,16 @@ class Behavior:
             self.osx, self.osy = nav
 
     def iterate(self, time_s: float, helm_iteration: int) -> Objective | None:
+        if self.state == "idle" and self._idle_is_quiet() and not self.check_conditions():
+            # idle and staying so (its conditions still fail): of the full pass below only
+            # the bookkeeping has an effect (no flags, no hooks, no updates to read)
+            self._posts = []
+            self.time_s = time_s
+            self.iteration += 1
+            self.helm_iteration = helm_iteration
+            self.state_ok = True
+            self._update_state_durations("idle")
+            return None
         self._posts = []
         self.time_s = time_s
         self.iteration += 1
@@ -383,13 +393,24 @@ class Behavior:
                     self.post_flags("inactiveflag")
                 self.on_inactive_state()
             self._update_state_durations("running")
-        if self.is_runnable() == "completed":
+        # idle (conditions false) stays idle within the iteration: the blackboard does not
+        # change while behaviours run, so only a behaviour that completed needs the re-check
+        if (new != "idle" or self.completed) and self.is_runnable() == "completed":
             new = "completed"
             self.on_complete_state()
         if self.iteration == 1:
             self.post_flags("spawnxflag")
         self.state = new
         return obj
+
+    def _idle_is_quiet(self) -> bool:
+        """An idle iteration of this behaviour does nothing but count: no `updates` or
+        duration-reset variable to read, no idle hooks, past its first iteration, not
+        complete (see `iterate`)."""
+        return (not self.update_var and not self.duration_reset_var and not self.completed
+                and self._config_posted and self.iteration >= 1 and self.bb is not None
+                and type(self).on_idle_state is Behavior.on_idle_state
+                and type(self).on_every_state is Behavior.on_every_state)
 
     def check_conditions(self) -> bool:
         # A condition is a pure function of the values of the variables it names: the result
@@ -404,7 +425,7 @@ class Behavior:
             names = tuple(dict.fromkeys(v for c in conds for v in c.variables))
             cache = [len(conds), names, None, False]
             self._cond_cache = cache
-        key = tuple([get(v) for v in cache[1]])
+        key = tuple(map(self.bb._vals.get, cache[1]))   # the blackboard's values, read in C
         if key != cache[2]:
             cache[2] = key
             cache[3] = all(c.evaluate(get) for c in conds)

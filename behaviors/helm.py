@@ -134,7 +134,8 @@ class Helm:
                 owners.append(b)
             if not b.state_ok:
                 halted = True
-            pending.extend((var, val, rep, b.name) for var, val, rep in b._posts)
+            if b._posts:
+                pending.extend((var, val, rep, b.name) for var, val, rep in b._posts)
             states[b.name] = b.state
             if b.state != "completed":
                 keep.append(b)

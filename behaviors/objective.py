@@ -66,6 +66,10 @@ class Domain:
 
 # -- ZAIC-style one-variable pieces ---------------------------------------------------------
 
+_PIECES: dict = {}          # (id(grid), parameters) -> (grid, piece): see `zaic_peak`
+_PIECES_MAX = 4096
+
+
 def zaic_peak(grid: np.ndarray, summit: float, peakwidth: float, basewidth: float,
               summitdelta: float = 0.0, minutil: float = 0.0, maxutil: float = 100.0,
               wrap: float | None = None) -> np.ndarray:
@@ -73,7 +77,26 @@ def zaic_peak(grid: np.ndarray, summit: float, peakwidth: float, basewidth: floa
 
     Utility falls linearly from maxutil at the summit to maxutil - summitdelta at `peakwidth`
     from it, then to minutil at `peakwidth + basewidth`.  `wrap` is the period of a circular
-    variable (360 for heading)."""
+    variable (360 for heading).
+
+    A piece is a pure function of its arguments, and most behaviours ask for the same one at
+    every helm iteration (a constant depth, a leg's speed): it is built once and handed out
+    read-only (the cache holds the grid, so its id cannot be reused while the entry lives)."""
+    if wrap:       # headings: the summit follows the vehicle, a cache would only miss
+        return _zaic_peak(grid, summit, peakwidth, basewidth, summitdelta, minutil, maxutil, wrap)
+    key = (id(grid), summit, peakwidth, basewidth, summitdelta, minutil, maxutil, wrap)
+    hit = _PIECES.get(key)
+    if hit is not None and hit[0] is grid:
+        return hit[1]
+    out = _zaic_peak(grid, summit, peakwidth, basewidth, summitdelta, minutil, maxutil, wrap)
+    if len(_PIECES) >= _PIECES_MAX:
+        _PIECES.clear()
+    out.flags.writeable = False
+    _PIECES[key] = (grid, out)
+    return out
+
+
+def _zaic_peak(grid, summit, peakwidth, basewidth, summitdelta, minutil, maxutil, wrap) -> np.ndarray:
     if wrap:
         half = wrap / 2.0
         d = np.abs((grid - summit + half) % wrap - half)

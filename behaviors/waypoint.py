@@ -122,7 +122,25 @@ def course_speed_objective(beh: Behavior, heading_to_deg: float, speed: float,
     return Objective(pwt=beh.pwt, heading=_normalize(crs, course_pct), speed=_normalize(spd, speed_pct))
 
 
+_NORMALIZED: dict = {}    # id(read-only piece), top -> (piece, normalised piece)
+
+
 def _normalize(u: np.ndarray, top: float) -> np.ndarray:
+    if not u.flags.writeable:     # a cached piece (objective.zaic_peak): normalise it once too
+        key = (id(u), top)
+        hit = _NORMALIZED.get(key)
+        if hit is not None and hit[0] is u:
+            return hit[1]
+        out = _normalize_new(u, top)
+        out.flags.writeable = False
+        if len(_NORMALIZED) >= 4096:
+            _NORMALIZED.clear()
+        _NORMALIZED[key] = (u, out)
+        return out
+    return _normalize_new(u, top)
+
+
+def _normalize_new(u: np.ndarray, top: float) -> np.ndarray:
     lo, hi = float(u.min()), float(u.max())
     if hi - lo <= 0:
         return np.zeros_like(u)

@@ -42,7 +42,7 @@ class DryRunResult:
     missions: dict[str, str]           # vehicle -> its .bhv text
     sim_s: float = 0.0
     wall_s: float = 0.0
-    cpu_s: float = 0.0                 # process CPU time of the flight (the machine may be shared)
+    cpu_s: float = 0.0                 # CPU time of the flight, agent process included (the machine may be shared)
     t_start: float = 0.0
     t_end: float = 0.0
     seed: int = 0
@@ -99,8 +99,9 @@ def sim_config_for(plan: Plan, config: dict | str | Path | None = None) -> dict:
 def dry_run(plan: Plan, *, seed: int = 0, sim_config: dict | str | Path | None = None,
             vehicle: str | Path | dict | None = None, agent_config: AgentConfig | None = None,
             mission: MissionOptions | None = None, tick_s: float | None = None, progress=None,
-            t_stop: float | None = None) -> DryRunResult:
-    """Fly `plan` in sim_stub with one agent per vehicle (see the module doc)."""
+            t_stop: float | None = None, workers: int | None = None) -> DryRunResult:
+    """Fly `plan` in sim_stub with one agent per vehicle (see the module doc). `workers`:
+    processes the agents are stepped in (default `default_workers`; the same results)."""
     from sim_stub.world import World
 
     cfg = sim_config_for(plan, sim_config)
@@ -120,7 +121,7 @@ def dry_run(plan: Plan, *, seed: int = 0, sim_config: dict | str | Path | None =
     t_last = max((vp.waypoints[-1].t for vp in plan.vehicles if vp.waypoints), default=world.t)
     t_stop = t_last + END_MARGIN_S if t_stop is None else t_stop
     result = DryRunResult(plan, world, agents, missions, seed=seed, t_start=world.t)
-    _fly(result, clock, tick_s or _tick(world, base), t_stop, progress)
+    _fly(result, clock, tick_s or _tick(world, base), t_stop, progress, workers)
     return result
 
 
@@ -130,7 +131,21 @@ def _tick(world, cfg: AgentConfig) -> float:
     return max(float(world.dt), 1.0 / cfg.control_hz)
 
 
-def _fly(result: DryRunResult, clock: SimClock, tick_s: float, t_stop: float, progress) -> None:
+def default_workers(n_agents: int) -> int:
+    """Processes to step the agents in by default: one. The second process (`workers=2`) is
+    exact but meets the first at every tick (4 Hz simulated); measured on this project's
+    2-vCPU machine, the meetings cost what the second core gains (bundled mission, idle
+    machine: 80x wall with two, 84x with one; a busy machine makes two far slower). It is
+    there for machines where a core to spare is real, and for fleets larger than the world."""
+    return 1
+
+
+def _fly(result: DryRunResult, clock: SimClock, tick_s: float, t_stop: float, progress,
+         workers: int | None = None) -> None:
+    """The lockstep loop of the module doc. `workers` = 2 steps about half the agents in a
+    second process (`fleetplan.agent.pool`), in lockstep: the same numbers, on two cores."""
+    from fleetplan.agent.pool import AgentPool
+
     world, agents = result.world, result.agents
     names = list(agents)
     link = world.link
@@ -138,9 +153,55 @@ def _fly(result: DryRunResult, clock: SimClock, tick_s: float, t_stop: float, pr
     next_report = {n: link.slot_start(n, world.t) for n in names}
     inbox: list[tuple[float, str, SensorReading]] = []
     msgs = result.messages
-    order = list(agents.values())
+    workers = default_workers(len(names)) if workers is None else int(workers)
+    # the child takes the larger half: the parent also steps the world
+    remote = set(names[0::2]) if workers > 1 and len(names) > 1 else set()
+    index = {n: world.names.index(n) for n in remote}
+    order = [agents[n] for n in names if n not in remote]
+    done = {n: agents[n].done for n in names}
+    reports: dict = {}
     wall0 = time.perf_counter()
     cpu0 = time.process_time()
+    t_sim = t_agents = 0.0
+    worker: dict = {}
+    crit = {"local_s": 0.0, "overlap_s": 0.0}
+    pool = AgentPool(agents, sorted(remote, key=names.index)) if remote else None
+    try:
+        t_sim, t_agents = _fly_loop(result, clock, tick_s, t_stop, progress, pool, remote, index, order,
+                                    done, reports, next_report, inbox, frame, crit)
+        if pool is not None:
+            back = pool.close()
+            cpu_parent = time.process_time() - cpu0
+            # what the run takes on two otherwise idle cores: the parent's CPU with each tick's
+            # agent phase counted as the longer of the two processes' (load-independent; it
+            # leaves out the wake-up latency of the pipe, ~0.1 ms a tick on an idle machine)
+            worker = {"wait_s": round(pool.wait_s, 3), "cpu_s": round(pool.child_cpu_s, 3),
+                      "tick_cpu_s": round(pool.tick_cpu_s, 3),
+                      "critical_path_cpu_s": round(cpu_parent - crit["local_s"] + crit["overlap_s"], 3)}
+            pool = None
+            for n, ag in back.items():
+                ag.driver, ag.clock = agents[n].driver, clock
+            result.agents = {n: back.get(n, agents[n]) for n in names}
+    finally:
+        if pool is not None:
+            pool.terminate()
+    world.flush()
+    result.wall_s = time.perf_counter() - wall0
+    result.t_end = world.t
+    result.sim_s = world.t - result.t_start
+    # both processes' CPU: x_real_time_cpu stays "simulated seconds per CPU second spent"
+    result.cpu_s = time.process_time() - cpu0 + worker.get("cpu_s", 0.0)
+    result.profile = {"world_s": t_sim, "agents_s": t_agents, "tick_s": tick_s,
+                      "agent_workers": 2 if remote else 1, "remote_agents": sorted(remote),
+                      "worker": worker}
+
+
+def _fly_loop(result, clock, tick_s, t_stop, progress, pool, remote, index, order, done, reports,
+              next_report, inbox, frame, crit) -> tuple[float, float]:
+    world, agents = result.world, result.agents
+    names = list(agents)
+    link = world.link
+    msgs = result.messages
     t_sim = t_agents = 0.0
     while world.t < t_stop - 1e-9:
         a = time.perf_counter()
@@ -149,23 +210,43 @@ def _fly(result: DryRunResult, clock: SimClock, tick_s: float, t_stop: float, pr
         t_sim += b - a
         now = world.t
         clock.advance_to(now)
+        remote_inbox: dict = {}
         if inbox:
             due = [m for m in inbox if m[0] <= now]
             if due:
-                inbox = [m for m in inbox if m[0] > now]
+                inbox[:] = [m for m in inbox if m[0] > now]
                 for _, dst, reading in due:
-                    agents[dst].receive(reading)
+                    if dst in remote:
+                        remote_inbox.setdefault(dst, []).append(reading)
+                    else:
+                        agents[dst].receive(reading)
                     msgs["delivered"] += 1
-        all_done = True
+        if pool is not None:
+            pool.start_tick(now, {n: world._take(i) for n, i in index.items()}, remote_inbox,
+                            [n for n in remote if now >= next_report[n]])
+        c_local = time.process_time() if pool is not None else 0.0
         for ag in order:
             ag.step()
-            all_done = all_done and ag.done
+            done[ag.name] = ag.done
+        if pool is not None:
+            c_local = time.process_time() - c_local
+            replies = pool.finish_tick()
+            # the two processes step their agents at once: the tick's critical path is the longer
+            crit["local_s"] += c_local
+            crit["overlap_s"] += max(c_local, pool.last_tick_cpu_s)
+            for n, (commands, is_done, rep) in replies.items():
+                drv = agents[n].driver
+                for act in commands:
+                    drv.command(act)
+                done[n] = is_done
+                reports[n] = rep
+        all_done = all(done.values())
         for src in names:
             if now < next_report[src]:
                 continue
             next_report[src] = link.slot_start(src, now + 0.5 * frame)
-            rep = agents[src].report()
-            if rep is None or agents[src].done:
+            rep = reports.pop(src, None) if src in remote else agents[src].report()
+            if rep is None or done[src]:
                 continue
             row = {"t": rep["t"], "name": src, "north_m": rep["north"], "east_m": rep["east"],
                    "depth_m": rep["depth"], "heading_deg": rep["heading_deg"], "speed_mps": rep["speed"]}
@@ -183,12 +264,7 @@ def _fly(result: DryRunResult, clock: SimClock, tick_s: float, t_stop: float, pr
             progress.update(now - result.t_start, f"t = {now:7.0f} s")
         if all_done:
             break
-    world.flush()
-    result.wall_s = time.perf_counter() - wall0
-    result.t_end = world.t
-    result.sim_s = world.t - result.t_start
-    result.cpu_s = time.process_time() - cpu0
-    result.profile = {"world_s": t_sim, "agents_s": t_agents, "tick_s": tick_s}
+    return t_sim, t_agents
 
 
 # -- the paper's navigation course -------------------------------------------------------------------

@@ -44,6 +44,7 @@ from sim_stub.vehicle import (H_AD, H_AE, H_AN, H_CE, H_CN, H_D, H_DPITCH, H_DRO
 MAG_ROWS = (H_N, H_E, H_D, H_ROLL, H_PITCH, H_YAW, H_RPM)          # what the fluxgate needs
 IMU_ROWS = (H_ROLL, H_PITCH, H_YAW, H_DROLL, H_DPITCH, H_DYAW, H_AN, H_AE, H_AD)
 SHIP_REACH_M = 300.0   # beyond this a 60 m ship's field is under 0.3 nT
+CLOSING_MPS = 10.0     # vehicle and ship approach each other no faster than this
 KEEP_S = 30.0          # recent states kept for interpolation (longest acoustic round trip + margin)
 
 
@@ -137,12 +138,15 @@ class World:
         self.t_done_s = {s: 0.0 for s in self.SENSOR_STREAMS}
         self._reset_buffer(0.0)
         self.logs: list[dict[str, list[dict]]] = [dict() for _ in range(n)]
+        self.block_logs: dict[str, list[tuple]] = {}    # stream -> [(ts, {col: (len(ts), n)})]
         self.queues: list[list[tuple[str, dict]]] = [[] for _ in range(n)]
         self.delayed: list[list[tuple[float, str, dict]]] = [[] for _ in range(n)]   # messages in flight
         self.deliver = set(cfg["world"]["deliver"])
         self.lost_at = np.full(n, np.inf)
         self._stopped = np.zeros(n, bool)
         self.pending = np.zeros((0, 4))
+        self._last_path = np.full((n, len(beacons)), np.nan)     # the last solved path per (vehicle, transponder)
+        self._last_path_t = np.full((n, len(beacons)), np.nan)
         self.gaps = [tuple(g) for g in cfg["magnetometer"]["gaps"]]
         self.ship_log: list[dict] = []
         self.beacons_sent = False
@@ -293,24 +297,26 @@ class World:
         self.fleet.command(i, a.rpm, a.rudder_rad, a.elevator_rad)
 
     def _drain(self, i: int) -> list[SensorReading]:
-        out: list[SensorReading] = []
+        return readings_from(self._take(i))
+
+    def _take(self, i: int) -> list[tuple[str, tuple, list]]:
+        """What has reached vehicle i since the last call, as (stream, column names, columns
+        as lists): plain data, cheap to hand to another process (see `readings_from`)."""
         if self.delayed[i]:
             due = [d for d in self.delayed[i] if d[0] <= self.t and d[0] < self.lost_at[i]]
             self.delayed[i] = [d for d in self.delayed[i] if d[0] > self.t]
             self.queues[i] += [(stream, cols) for _, stream, cols in due]
-        keys = []
-        for stream, cols in self.queues[i]:
-            names = tuple(cols)
-            cols_l = [v.tolist() if isinstance(v, np.ndarray) else list(v) for v in cols.values()]
-            rows = [SensorReading(stream, dict(zip(names, vals))) for vals in zip(*cols_l)]
-            out += rows
-            keys += cols_l[names.index("t_received")] if "t_received" in cols else cols_l[names.index("t")]
+        out = []
+        for item in self.queues[i]:
+            if len(item) == 2:
+                stream, cols = item
+                out.append((stream, tuple(cols),
+                            [v.tolist() if isinstance(v, np.ndarray) else list(v) for v in cols.values()]))
+            else:      # a block of all vehicles (`_split`): this vehicle's column of each
+                stream, ts, shaped, rows = item
+                out.append((stream, ("t", *shaped), [ts[rows].tolist()] + [v[rows, i].tolist() for v in shaped.values()]))
         self.queues[i] = []
-        if not out:
-            return out
-        # in order of arrival: a message carries its send time `t` and arrival `t_received`
-        order = sorted(range(len(out)), key=keys.__getitem__)
-        return [out[k] for k in order]
+        return out
 
     def _emit(self, i: int, stream: str, cols: dict, *, log: bool = True) -> None:
         if len(cols["t"]) == 0:
@@ -398,11 +404,27 @@ class World:
         self._process(force=True)
 
     def _split(self, stream: str, ts: np.ndarray, cols: dict) -> None:
-        """Columns laid out (time, vehicle) flattened -> one emit per vehicle."""
+        """Columns laid out (time, vehicle) flattened: logged once as (time, vehicle) blocks,
+        and queued for each vehicle as a reference into the block (its column is taken out
+        when it reads, `_take`), not copied out per vehicle at every tick."""
+        if len(ts) == 0:
+            return
         n = len(self.names)
         shaped = {k: np.asarray(v).reshape(len(ts), n) for k, v in cols.items()}
+        self.block_logs.setdefault(stream, []).append((ts, shaped))
+        if stream not in self.deliver:
+            return
+        every = slice(None)
         for i in range(n):
-            self._emit(i, stream, {"t": ts, **{k: v[:, i].copy() for k, v in shaped.items()}})
+            lost = self.lost_at[i]
+            if lost == math.inf:
+                self.queues[i].append((stream, ts, shaped, every))
+                continue
+            alive = ts < lost
+            if alive.all():
+                self.queues[i].append((stream, ts, shaped, every))
+            elif alive.any():
+                self.queues[i].append((stream, ts, shaped, np.nonzero(alive)[0]))
 
     @staticmethod
     def _flat(S, r):
@@ -490,9 +512,7 @@ class World:
         # slow electrical and vibration noise: first-order Gauss-Markov per axis, continuous over blocks
         a = np.exp(-1.0 / (cfg["rate_hz"] * cfg["flicker_tau_s"]))
         e = self.rngs["mag-flicker"].standard_normal((len(ts), n * 3)) * cfg["flicker_nt"] * np.sqrt(1 - a * a)
-        from scipy.signal import lfilter   # here: importing scipy.signal costs 0.7 s at start-up
-
-        fl, self.flicker_state = lfilter([1.0], [1.0, -a], e, axis=0, zi=self.flicker_state)
+        fl, self.flicker_state = first_order_filter(e, a, self.flicker_state)
         out += fl.reshape(-1, 3)
         # motor ripple at the shaft frequency, seen through the DAQ's boxcar average
         f_shaft = np.abs(rpm) / 60.0
@@ -548,25 +568,24 @@ class World:
             return P[j - 1, vi] * (1 - w) + P[j, vi] * w
 
         def beacons_at(t, bi):
-            out = self._beacon_pos[bi].copy()
-            on_ship = ~self._beacon_fixed[bi]
-            if on_ship.any():
-                sn, se, sh = self.ship.state(t[on_ship])
-                lever = self._beacon_lever[bi[on_ship]]
-                c, s_ = np.cos(sh), np.sin(sh)
-                out[on_ship, 0] = sn + c * lever[:, 0] - s_ * lever[:, 1]
-                out[on_ship, 1] = se + s_ * lever[:, 0] + c * lever[:, 1]
-                out[on_ship, 2] = lever[:, 2]
-            return out
+            return self._beacon_placer(bi)(t)
 
         # rows: t0, vehicle, beacon, and when the reply may have arrived (solve no earlier)
         new = np.array(new, float).reshape(-1, 4)
         if len(new):
             nv, nb_ = new[:, 1].astype(int), new[:, 2].astype(int)
-            d0 = np.linalg.norm(vehicles_at(new[:, 0], nv) - beacons_at(new[:, 0], nb_), axis=1)
             legs = 1.0 if one_way else 2.0
+            # the pair's last solved path, moved on at most CLOSING_MPS since: an early
+            # enough guess (a reply found not yet in is solved again when its time comes),
+            # without placing vehicle and transponder anew for every ping
+            d_last, t_last = self._last_path[nv, nb_], self._last_path_t[nv, nb_]
+            d0 = np.maximum(d_last - CLOSING_MPS * (new[:, 0] - t_last), 0.0)
+            fresh = ~np.isfinite(d0)
+            if fresh.any():
+                f = np.nonzero(fresh)[0]
+                d0[f] = np.linalg.norm(vehicles_at(new[f, 0], nv[f]) - beacons_at(new[f, 0], nb_[f]), axis=1)
             new[:, 3] = new[:, 0] + legs * d0 / self.c_water - 0.05
-        pend = np.vstack([self.pending, new])
+        pend = np.vstack([self.pending, new]) if len(self.pending) else new
         pend = pend[pend[:, 0] >= T[0]]     # older than the buffer: cannot be solved (should not happen)
         sel = np.nonzero(pend[:, 3] <= t_b)[0]
         if not len(sel):
@@ -579,12 +598,12 @@ class World:
         def vehicle_at(t):
             return vehicles_at(t, vi)
 
-        def beacon_at(t):
-            return beacons_at(t, bi)
-
+        beacon_at = self._beacon_placer(bi)
         p0 = vehicle_at(t0)
         t2, t3, path = acoustics.solve_replies(t0, p0, beacon_at, vehicle_at, self.c_water,
                                                cfg["turnaround_s"], one_way)
+        self._last_path[vi, bi] = path
+        self._last_path_t[vi, bi] = t0
         ready = t3 <= t_b
         pend[sel[~ready], 3] = t3[~ready] - 0.02            # estimate from the last known position
         done = np.zeros(len(pend), bool)
@@ -601,10 +620,8 @@ class World:
         keep, meas, outl = acoustics.corrupt(path, travel, sin_el, cfg, self.c_assumed, t3, one_way,
                                              self.rngs["ranges"])
         ids = self._beacon_ids
-        for i in range(n):
+        for i in np.unique(vi[keep]).tolist():      # the vehicles with replies in (one or two)
             m = keep & (vi == i)
-            if not m.any():
-                continue
             order = np.argsort(t3[m], kind="stable")
             tt = t3[m][order]
             beacon = ids[bi[m][order]]
@@ -613,6 +630,32 @@ class World:
             self.logs[i].setdefault("ranges_truth", []).append(
                 {"t": tt, "beacon": beacon, "true_range_m": path[m][order],
                  "outlier": outl[m][order].astype(int)})
+
+    def _beacon_placer(self, bi: np.ndarray):
+        """positions_at(t) -> (M, 3) of the transponders `bi` at times t (M,): the fixed ones
+        looked up once, the ship's from its true pose; the last answer is kept, as the
+        solver asks again for the same times."""
+        pos = self._beacon_pos[bi]
+        ship = np.nonzero(~self._beacon_fixed[bi])[0]
+        if not len(ship):
+            return lambda t: pos
+        lever = self._beacon_lever[bi[ship]]
+        lx, ly, lz = lever[:, 0], lever[:, 1], lever[:, 2]
+        memo: list = [None, None]
+
+        def at(t):
+            if memo[0] is t:
+                return memo[1]
+            out = pos.copy()
+            sn, se, sh = self.ship.state(t[ship])
+            c, s_ = np.cos(sh), np.sin(sh)
+            out[ship, 0] = sn + c * lx - s_ * ly
+            out[ship, 1] = se + s_ * lx + c * ly
+            out[ship, 2] = lz
+            memo[0], memo[1] = t, out
+            return out
+
+        return at
 
     def _ship_reports(self, t_a, t_b) -> None:
         """The ship's GPS/gyro report (ship.csv) and its broadcast to vehicles over the link."""
@@ -677,7 +720,11 @@ class World:
         """A logged stream of one vehicle so far, columns concatenated ("truth" for truth)."""
         self.flush()
         key = "truth_full" if stream == "truth" else stream
-        parts = self.logs[self.names.index(name)].get(key, [])
+        i = self.names.index(name)
+        parts = self.logs[i].get(key, [])
+        blocks = self.block_logs.get(key)
+        if blocks:
+            parts = [{"t": ts, **{k: v[:, i] for k, v in shaped.items()}} for ts, shaped in blocks]
         if not parts:
             return {}
         return {c: np.concatenate([np.asarray(p[c]) for p in parts]) for c in parts[0]}
@@ -737,6 +784,44 @@ class World:
             write_csv(run_dir / "ship_truth.csv", self.ship_table(true=True))
         for name in self.names:
             write_vlog(run_dir / "vehicles" / name, self.vehicle_log(name))
+
+
+def readings_from(taken: list[tuple[str, tuple, list]]) -> list[SensorReading]:
+    """`World._take`'s columns as one SensorReading per row, in order of arrival (a message
+    carries its send time `t` and its arrival `t_received`)."""
+    out: list[SensorReading] = []
+    keys: list[float] = []
+    for stream, names, cols_l in taken:
+        out += [SensorReading(stream, dict(zip(names, vals))) for vals in zip(*cols_l)]
+        keys += cols_l[names.index("t_received")] if "t_received" in names else cols_l[names.index("t")]
+    if len(out) < 2:
+        return out
+    order = sorted(range(len(out)), key=keys.__getitem__)
+    return [out[k] for k in order]
+
+
+def first_order_filter(e: np.ndarray, a: float, z: np.ndarray, block: int = 64) -> tuple[np.ndarray, np.ndarray]:
+    """y[k] = a y[k-1] + e[k] down axis 0, with the state z = a y[-1] carried in and out: what
+    `scipy.signal.lfilter([1], [1, -a], e, axis=0, zi=z)` returns, without importing
+    scipy.signal (0.7 s of a dry run's start-up). Blocks of `block` rows: within one,
+    y = T e + a^k z with T[k, j] = a^(k-j) lower triangular (a^block stays far from underflow)."""
+    e = np.asarray(e, float)
+    z = np.asarray(z, float).reshape(1, -1)
+    m = len(e)
+    if m == 0:
+        return e.copy(), z.copy()
+    L = min(block, m)
+    k = np.arange(L)
+    T = np.tril(a ** np.maximum(k[:, None] - k[None, :], 0))
+    pw = (a ** k)[:, None]
+    y = np.empty_like(e)
+    for s in range(0, m, L):
+        eb = e[s:s + L]
+        lb = len(eb)
+        yb = T[:lb, :lb] @ eb + pw[:lb] * z
+        y[s:s + lb] = yb
+        z = a * yb[-1:]
+    return y, z
 
 
 def plan_beacons(plan) -> list[Beacon]:

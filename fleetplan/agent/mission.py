@@ -346,6 +346,7 @@ class LegStaging:
         self.ahead = ahead
         self.deadlines = dict(deadlines or {})   # leg -> helm time by which it hands over (see sync)
         self.waiting: dict[int, list] = {}
+        self.retired: list = []      # behaviours of legs left behind (see `_retire`)
         keep = []
         for b in helm.behaviors:
             k = _leg_number(b.name)
@@ -370,16 +371,35 @@ class LegStaging:
             del self.deadlines[leg]
             leg += 1
             self.helm.post("LEG", float(leg))
-        if not self.waiting:
-            return
         if leg == self._leg:
             return
         self._leg = leg
+        self._retire(leg)
+        if not self.waiting:
+            return
         for k in sorted(self.waiting):
             if k > leg + self.ahead:
                 break
             for b in self.waiting.pop(k):
                 self.helm.add(b)
+
+
+    def _retire(self, leg: int) -> None:
+        """Take out the behaviours of legs already left: each runs under `LEG = k` and LEG
+        only grows, so one of an earlier leg stays idle for the rest of the mission (a leg's
+        ConstantDepth never completes: forty legs on, forty idle behaviours would be checked
+        at every iteration). Only quiet ones go (idle, nothing to read or post while idle):
+        the helm decides exactly as it would with them."""
+        keep = []
+        for b in self.helm.behaviors:
+            k = _leg_number(b.name)
+            if (k is not None and k < leg and b.state == "idle" and b._idle_is_quiet()
+                    and any(c.raw.replace(" ", "") == f"LEG={k}" for c in b.conditions)):
+                self.retired.append(b)
+            else:
+                keep.append(b)
+        if len(keep) != len(self.helm.behaviors):
+            self.helm.behaviors = keep
 
 
 def _leg_number(name: str) -> int | None:

@@ -8,9 +8,16 @@
    the true track's mean distance from the waypoint path (paper 1.95 m).
 2. The bundled 7-vehicle mission (missions/bundled, planned with `fleetplan plan`): coverage
    (target >= 95 %), cross-track on measure legs (mean <= 0.5 m, 95 % within 1 m), depth within
-   +-1 m on measure legs, nav error (ranges every 2 s, and every 30 s), and speed: simulated
-   over wall seconds and over CPU seconds (target >= 200x on 2 cores). The machine is shared:
-   the CPU-time ratio is the one to compare across runs.
+   +-1 m on measure legs, nav error (ranges every 2 s, and every 30 s).
+3. Speed of the bundled dry run (target >= 200x real time on 2 cores), seed 0, in one run:
+   one process (the default) and the agents in two (`workers=2`, `fleetplan.agent.pool`), each as
+   simulated seconds per wall second, per CPU second (both processes' CPU) and per
+   critical-path CPU second (the parent's CPU with each tick's agent phase counted as the
+   longer of the two processes': the wall time on two otherwise idle cores, independent of the
+   machine's load); `--baseline REV` adds the code of git revision REV (e.g. the commit before
+   a change) measured in the same run, for a ratio; and the whole `fleetplan dryrun` command
+   end to end (imports, mission generation, the flight, writing the run and its picture).
+   The machine is shared: compare ratios from one run, not absolute seconds across runs.
 Median and worst over seeds. Writes tests/bench/results/dryrun.json.
 """
 
@@ -30,7 +37,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from fleetplan.dryrun import dry_run, fly_course  # noqa: E402
+from fleetplan.dryrun import default_workers, dry_run, fly_course  # noqa: E402
 from fleetplan.nav.course import load_course  # noqa: E402
 from fleetplan.plan import read_plan  # noqa: E402
 from fleetplan.run_summary import summarise  # noqa: E402
@@ -92,13 +99,14 @@ def bundled(seeds: int, workdir: Path, intervals=(2.0, 30.0)) -> dict:
             cfg = load_sim_config(None, {"ranging": {"interval_s": interval}})
             c0 = time.process_time()
             r = dry_run(plan, seed=seed, sim_config=cfg)
-            cpu = time.process_time() - c0
+            cpu = time.process_time() - c0 + (r.profile.get("worker") or {}).get("cpu_s", 0.0)
             s = summarise(r)
             rows.append({"coverage": s["coverage"], "nav": s["nav_error_m"]["mean"],
                          "nav_p95": s["nav_error_m"]["p95"], "cross": s["cross_track_m"]["mean"],
                          "cross_p95": s["cross_track_m"]["p95"], "within_1m": s["cross_track_within_1m"],
                          "depth_max": s["depth_error_m"]["max"], "x_wall": s["x_real_time"],
                          "x_cpu": r.sim_s / max(cpu, 1e-9), "complete": s["missions_complete"],
+                         "x_crit": r.sim_s / max((r.profile.get("worker") or {}).get("critical_path_cpu_s", cpu), 1e-9),
                          "profile": s["profile_s"], "sim_s": s["sim_s"], "wall_s": s["wall_s"], "cpu_s": cpu})
         col = lambda k: [row[k] for row in rows]   # noqa: E731
         out[f"ranges_every_{interval:g}s"] = {
@@ -106,8 +114,94 @@ def bundled(seeds: int, workdir: Path, intervals=(2.0, 30.0)) -> dict:
             "nav_error_p95_m": agg(col("nav_p95")), "cross_track_mean_m": agg(col("cross")),
             "cross_track_p95_m": agg(col("cross_p95")), "cross_track_within_1m": agg(col("within_1m")),
             "depth_error_max_m": agg(col("depth_max")), "x_real_time_wall": agg(col("x_wall")),
-            "x_real_time_cpu": agg(col("x_cpu")), "missions_complete": col("complete"),
+            "x_real_time_cpu": agg(col("x_cpu")), "x_real_time_critical_path": agg(col("x_crit")),
+            "missions_complete": col("complete"),
             "sim_s": col("sim_s"), "wall_s": col("wall_s"), "cpu_s": col("cpu_s"), "profile_s": col("profile")}
+    return out
+
+
+def _x(sim_s: float, seconds: float | None) -> float | None:
+    return round(sim_s / seconds, 1) if seconds else None
+
+
+def _speed_row(r, cpu: float) -> dict:
+    crit = (r.profile.get("worker") or {}).get("critical_path_cpu_s")
+    return {"sim_s": round(r.sim_s, 1), "wall_s": round(r.wall_s, 3), "cpu_s": round(cpu, 3),
+            "critical_path_cpu_s": crit if crit is not None else round(cpu, 3),
+            "x_wall": _x(r.sim_s, r.wall_s), "x_cpu": _x(r.sim_s, cpu),
+            "x_critical_path": _x(r.sim_s, crit if crit is not None else cpu),
+            "agent_workers": r.profile.get("agent_workers", 1)}
+
+
+BASELINE_DRIVER = """
+import json, sys, time
+sys.path.insert(0, sys.argv[1])
+from fleetplan.plan import read_plan
+from fleetplan.dryrun import dry_run
+plan = read_plan(sys.argv[2])
+c0, w0 = time.process_time(), time.perf_counter()
+r = dry_run(plan, seed=0)
+cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+print(json.dumps({"sim_s": r.sim_s, "cpu_s": cpu, "wall_s": wall}))
+"""
+
+
+def baseline(rev: str, plan_dir: Path, workdir: Path) -> dict:
+    """The dry run of git revision `rev` (its behaviors, sim_stub, fleetplan), in a subprocess."""
+    src = workdir / f"baseline-{rev}"
+    if not (src / "fleetplan").exists():
+        src.mkdir(parents=True, exist_ok=True)
+        arch = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "behaviors", "sim_stub", "fleetplan", "missions"],
+                              check=True, capture_output=True, timeout=120).stdout
+        subprocess.run(["tar", "-x", "-C", str(src)], input=arch, check=True, timeout=120)
+    out = subprocess.run([sys.executable, "-c", BASELINE_DRIVER, str(src), str(plan_dir)], check=True,
+                         capture_output=True, text=True, timeout=1800, cwd=str(workdir))
+    row = json.loads(out.stdout.strip().splitlines()[-1])
+    return {"rev": rev, "sim_s": round(row["sim_s"], 1), "wall_s": round(row["wall_s"], 3),
+            "cpu_s": round(row["cpu_s"], 3), "x_wall": _x(row["sim_s"], row["wall_s"]),
+            "x_cpu": _x(row["sim_s"], row["cpu_s"])}
+
+
+def end_to_end(plan_dir: Path, workdir: Path) -> dict:
+    """`fleetplan dryrun PLAN --out RUN` as a user runs it: wall and CPU of the whole command."""
+    import resource
+
+    run_dir = workdir / "e2e-run"
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    w0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "fleetplan", "dryrun", str(plan_dir), "--out", str(run_dir)],
+                   check=True, capture_output=True, timeout=1800, cwd=str(ROOT))
+    wall = time.perf_counter() - w0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    s = json.loads((run_dir / "summary.json").read_text())
+    return {"command": "python -m fleetplan dryrun PLAN --out RUN", "sim_s": s["sim_s"],
+            "wall_s": round(wall, 3), "cpu_s": round(cpu, 3), "x_wall": _x(s["sim_s"], wall),
+            "x_cpu": _x(s["sim_s"], cpu), "flight_x_wall": s.get("x_real_time")}
+
+
+def speed(workdir: Path, baseline_rev: str | None, e2e: bool) -> dict:
+    from sim_stub.config import load_sim_config
+    plan_dir = bundled_plan(workdir)
+    plan = read_plan(plan_dir)
+    out = {"load_average_1min": os.getloadavg()[0]}
+    out["default_workers"] = default_workers(len(plan.vehicles))
+    for label, workers in (("two_processes", 2), ("one_process", 1)):
+        cfg = load_sim_config(None, {"ranging": {"interval_s": 2.0}})
+        c0 = time.process_time()
+        r = dry_run(plan, seed=0, sim_config=cfg, workers=workers)
+        cpu = time.process_time() - c0 + (r.profile.get("worker") or {}).get("cpu_s", 0.0)
+        out[label] = _speed_row(r, cpu)
+    if baseline_rev:
+        out["baseline"] = b = baseline(baseline_rev, plan_dir, workdir)
+        out["ratio_vs_baseline"] = {
+            "cpu_one_process": round(b["cpu_s"] / out["one_process"]["cpu_s"], 2),
+            "critical_path_two_processes": round(b["cpu_s"] / out["two_processes"]["critical_path_cpu_s"], 2),
+            "wall_one_process": round(b["wall_s"] / out["one_process"]["wall_s"], 2),
+            "wall_two_processes": round(b["wall_s"] / out["two_processes"]["wall_s"], 2)}
+    if e2e:
+        out["end_to_end"] = end_to_end(plan_dir, workdir)
+    out["load_average_1min_after"] = os.getloadavg()[0]
     return out
 
 
@@ -117,11 +211,30 @@ def main(argv=None) -> int:
     ap.add_argument("--laps", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="one seed, bundled at 2 s ranging only")
     ap.add_argument("--workdir", type=Path, default=None)
+    ap.add_argument("--baseline", metavar="REV", default=None,
+                    help="also time the dry run of this git revision, in the same run (a ratio)")
+    ap.add_argument("--no-e2e", action="store_true", help="skip the end-to-end `fleetplan dryrun` timing")
+    ap.add_argument("--speed-only", action="store_true", help="only the speed section")
     args = ap.parse_args(argv)
     seeds = 1 if args.quick else args.seeds
     work = args.workdir or Path(tempfile.mkdtemp(prefix="bench_dryrun."))
     res = {"benchmark": "dryrun", "cpu_count": os.cpu_count(), "load_average_1min_at_start": os.getloadavg()[0],
            "paper": PAPER, "targets": TARGETS, "seeds": seeds}
+    res["speed"] = sp = speed(work, args.baseline, not args.no_e2e)
+    print(f"speed, default: {sp['default_workers']} process(es) on this machine now")
+    for label in ("two_processes", "one_process", "baseline", "end_to_end"):
+        if label in sp:
+            v = sp[label]
+            print(f"speed, {label}: {v['x_wall']}x real time per wall second, {v['x_cpu']}x per CPU second"
+                  + (f", {v['x_critical_path']}x per critical-path CPU second (two idle cores)"
+                     if "x_critical_path" in v else ""))
+    if "ratio_vs_baseline" in sp:
+        print("speed, ratio vs baseline:", sp["ratio_vs_baseline"])
+    print(f"speed, load average {sp['load_average_1min']:.1f} before, {sp['load_average_1min_after']:.1f} after "
+          f"({os.cpu_count()} cores)")
+    if args.speed_only:
+        _write(res)
+        return 0
     res["bayview"] = bayview(seeds, args.laps)
     for k, v in res["bayview"].items():
         print(f"Bayview, {k}: on-board nav mean error median {v['onboard_nav_mean_error_m']['median']} m, "
@@ -146,13 +259,22 @@ def main(argv=None) -> int:
         "cross_track_within_1m": b2["cross_track_within_1m"]["best"] >= TARGETS["cross_track_within_1m"],
         "depth": b2["depth_error_max_m"]["worst"] <= TARGETS["depth_m"],
         "coverage": b2["coverage"]["best"] >= TARGETS["coverage"],
-        "speed": b2["x_real_time_cpu"]["median"] >= TARGETS["x_real_time"]}
+        # one process per CPU second, or two by their critical path (what two idle cores
+        # take); the wall clock of this shared machine is reported beside it
+        "speed": max(sp["one_process"]["x_cpu"] or 0,
+                     sp["two_processes"]["x_critical_path"] or 0) >= TARGETS["x_real_time"],
+        "speed_wall_this_run": max(sp["two_processes"]["x_wall"] or 0,
+                                   sp["one_process"]["x_wall"] or 0) >= TARGETS["x_real_time"]}
     print("met:", res["met"])
+    _write(res)
+    return 0
+
+
+def _write(res: dict) -> None:
     out = ROOT / "tests" / "bench" / "results" / "dryrun.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(res, indent=1) + "\n")
     print(f"wrote {out}")
-    return 0
 
 
 if __name__ == "__main__":
