@@ -103,3 +103,14 @@ def test_demo_plans_the_bundled_mission_and_says_where_the_files_are(run_cli, tm
     out = tmp_path / "fleetplan-demo" / "plan"
     assert (out / "plan.json").exists() and (out / "plan.png").exists()
     assert "plan.json" in proc.stdout and "plan.png" in proc.stdout and "exports" in proc.stdout
+
+
+def test_demo_out_is_the_demos_own_directory_and_nothing_is_written_beside_it(run_cli, tmp_path):
+    mine = tmp_path / "work"
+    mine.mkdir()
+    (mine / "run").mkdir()                        # a user's own folder next to the demo's
+    proc = run_cli("demo", "--no-optimise", "--steps", "plan", "--out", mine / "demo", timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert (mine / "demo" / "plan" / "plan.json").exists()
+    assert sorted(p.name for p in mine.iterdir()) == ["demo", "run"]
+    assert not any((mine / "run").iterdir())

@@ -17,10 +17,10 @@ def register(subparsers) -> None:
                               description="Plan the bundled seven-AUV, four-heading mission in "
                                           "missions/bundled and say where the plan, its picture "
                                           "and the exports are; then dry-run it (agents against "
-                                          "sim_stub, into DIR/../run) and process the run's logs "
-                                          "(into DIR/../signature).")
-    p.add_argument("--out", type=Path, default=Path("fleetplan-demo") / "plan", metavar="DIR",
-                   help="where to write the plan (default: ./fleetplan-demo/plan)")
+                                          "sim_stub) and process the run's logs. Everything goes "
+                                          "into DIR: DIR/plan, DIR/run, DIR/signature.")
+    p.add_argument("--out", type=Path, default=Path("fleetplan-demo"), metavar="DIR",
+                   help="the demo's directory, holding plan/, run/ and signature/ (default: ./fleetplan-demo)")
     p.add_argument("--mission", type=Path, default=BUNDLED, metavar="DIR",
                    help="a mission directory holding ship_track.csv and survey.toml (default: the bundled one)")
     p.add_argument("--no-optimise", dest="optimise", action="store_false",
@@ -34,10 +34,10 @@ def step_plan(state: dict) -> None:
     from fleetplan.commands.plan import plan_to_directory
     mission = state["mission"]
     print(f"[plan] {mission / 'ship_track.csv'} + {mission / 'survey.toml'}")
+    out = state["out"] / "plan"
     plan, spec, written = plan_to_directory(mission / "ship_track.csv", mission / "survey.toml",
-                                            state["out"], optimise=state["optimise"])
+                                            out, optimise=state["optimise"])
     state.update(plan=plan, spec=spec, written=written)
-    out = state["out"]
     print(f"[plan] plan:    {out / 'plan.json'}")
     if (out / "plan.png") in written:
         print(f"[plan] picture: {out / 'plan.png'}")
@@ -51,7 +51,7 @@ def step_dryrun(state: dict) -> None:
     from fleetplan.outdir import staged_output
     from fleetplan.progress import Progress
 
-    run_dir = state["out"].parent / "run"
+    run_dir = state["out"] / "run"
     plan = state["plan"]
     t0 = min(v.waypoints[0].t for v in plan.vehicles if v.waypoints)
     t1 = max(v.waypoints[-1].t for v in plan.vehicles if v.waypoints)
@@ -76,7 +76,7 @@ def step_process(state: dict) -> None:
         from fleetplan.commands.process import process
     except ImportError:
         return
-    out = state["out"].parent / "signature"
+    out = state["out"] / "signature"
     print(f"[process] {state['run_dir']} -> {out}")
     result = process(state["run_dir"], out)
     for line in result.get("lines", []):
