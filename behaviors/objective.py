@@ -17,6 +17,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+try:   # np.interp's own compiled core: the same numbers without the wrapper's per-call checks
+    from numpy._core.multiarray import interp as _interp
+except ImportError:  # pragma: no cover - another numpy layout
+    from numpy import interp as _np_interp
+
+    def _interp(x, xp, fp, left=None, right=None):
+        return _np_interp(x, xp, fp, left, right)
+
 
 @dataclass(frozen=True, eq=False)
 class Domain:
@@ -112,7 +120,7 @@ def _zaic_peak(grid, summit, peakwidth, basewidth, summitdelta, minutil, maxutil
         xp, fp = (0.0, basewidth), (maxutil, minutil)
     else:
         return np.where(d <= 0, maxutil, minutil).astype(float)
-    return np.interp(d, xp, fp, right=minutil)
+    return _interp(d, xp, fp, None, minutil)   # np.interp(d, xp, fp, right=minutil)
 
 
 def zaic_leq(grid: np.ndarray, summit: float, basewidth: float,

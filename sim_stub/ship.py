@@ -16,6 +16,11 @@ import numpy as np
 
 from fleetplan.track import LocalTrack
 
+try:   # np.interp's own compiled core: the same numbers without the wrapper's per-call checks
+    from numpy._core.multiarray import interp as _interp   # (the world asks thousands of times)
+except ImportError:  # pragma: no cover - another numpy layout
+    _interp = np.interp
+
 
 @dataclass(frozen=True)
 class Lateness:
@@ -74,8 +79,8 @@ class Ship:
         t = np.atleast_1d(np.asarray(t, float))
         tau = self._track_time(t)
         tr = self.track
-        n, e = np.interp(tau, tr.t, tr.north), np.interp(tau, tr.t, tr.east)
-        h = np.interp(tau, tr.t, self._h_unwrapped)
+        n, e = _interp(tau, tr.t, tr.north), _interp(tau, tr.t, tr.east)
+        h = _interp(tau, tr.t, self._h_unwrapped)
         # beyond its track the ship holds its end heading and speed (it was under way before
         # the track starts and stays so after it ends): no standstill, no jump to speed
         # (before the start on the clock itself: lateness and speed error act along the track)

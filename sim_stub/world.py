@@ -346,8 +346,8 @@ class World:
         if rows is None:
             return X[j - 1] * (1.0 - w) + X[j] * w
         S = np.zeros((len(ts),) + X.shape[1:])
-        Xr = X[:, rows, :]
-        S[:, rows, :] = Xr[j - 1] * (1.0 - w) + Xr[j] * w
+        rows = list(rows)      # the two bracketing steps first: not a copy of the whole buffer's rows
+        S[:, rows, :] = X[j - 1][:, rows, :] * (1.0 - w) + X[j][:, rows, :] * w
         return S
 
     def _field_ned(self, ts: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -239,8 +239,14 @@ class Agent:
     def _read(self) -> None:
         filt = self.filter
         own = self._own_tps
+        imu = filt.integrate_imu
         for reading in self.driver.read():
             stream = reading.stream
+            if stream == "imu":      # half the readings: straight to the gyro integration
+                row = reading.row
+                imu(float(row["t"]), row)
+                self._yaw_rate = row["wz"]
+                continue
             if stream == "ship":
                 self._on_ship(reading.row)
                 continue
@@ -251,8 +257,6 @@ class Agent:
                 self._depth_m = reading.row["depth_m"]
             elif stream == "attitude":
                 self._pitch = math.radians(reading.row["pitch_deg"])
-            elif stream == "imu":
-                self._yaw_rate = reading.row["wz"]
 
     # -- the loop ---------------------------------------------------------------------------
     def step(self) -> Actuators:

@@ -240,13 +240,14 @@ def predict(state: NavState, dt: float, u: Controls, cfg: OnboardConfig) -> NavS
     return NavState(state.t + dt, xn, Pn)
 
 
-def _scalar_update(state: NavState, h: np.ndarray, innovation: float, r: float,
-                   ph: np.ndarray | None = None) -> NavState:
-    """eq. 9–11 for one scalar measurement."""
+def _scalar_update(state: NavState, h: np.ndarray | None, innovation: float, r: float,
+                   ph: np.ndarray | None = None, s: float | None = None) -> NavState:
+    """eq. 9–11 for one scalar measurement (`ph` = P h and `s` = h' P h + r when known)."""
     P = state.P
     if ph is None:
         ph = P @ h
-    s = float(h @ ph) + r
+    if s is None:
+        s = float(h @ ph) + r
     x = state.x + ph * (innovation / s)                     # eq. 9–10
     x[PSI] = wrap(float(x[PSI]))
     Pn = P - np.multiply.outer(ph, ph) * (1.0 / s)          # eq. 11 as P - K S K': symmetric
@@ -302,19 +303,20 @@ def update_compass(state: NavState, heading_mag_rad: float, sigma_rad: float,
     """eq. 21's compass row, on true heading plus the compass's own error state."""
     x = state.x
     y = wrap(heading_mag_rad - (x[PSI] - math.radians(cfg.declination_deg) + x[B]))
-    h = np.zeros(NX)
-    h[PSI] = 1.0
-    h[B] = 1.0
+    # h = e_psi + e_b: P h and h' P h are column and element sums (exact, as the products)
+    P = state.P
     r = sigma_rad * sigma_rad
-    if not with_bias:  # treat b as a known constant for this reading: only psi may move
-        r += float(state.P[B, B])
-        h[B] = 0.0
-    ph = state.P @ h
-    s = float(h @ ph) + r
+    if with_bias:
+        ph = P[:, PSI] + P[:, B]
+        s = float(ph[PSI] + ph[B]) + r
+    else:  # treat b as a known constant for this reading: only psi may move
+        r += float(P[B, B])
+        ph = P[:, PSI].copy()
+        s = float(ph[PSI]) + r
     g = two_sided_gate(y, s, cfg.compass_gate_sigma) if gate else Gate(True, y / math.sqrt(s), "")
     if not g.accepted:
         return state, g
-    return _scalar_update(state, h, y, r, ph), g
+    return _scalar_update(state, None, y, r, ph, s), g
 
 
 def update_position(state: NavState, north_m: float, east_m: float, sigma_m: float,
@@ -531,6 +533,10 @@ class OnboardFilter:
         cp = math.cos(self._pitch)
         self._gyro_rate = ((float(row["wy"]) * math.sin(self._roll)
                             + float(row["wz"]) * math.cos(self._roll)) / max(cp, 0.1))
+
+    # what `process` does with an "imu" reading, for a caller that has split the streams already
+    # (the agent: no second dispatch for the most frequent reading)
+    integrate_imu = _on_imu
 
     def _on_mag(self, t, row):
         total = math.sqrt(float(row["bx_nT"]) ** 2 + float(row["by_nT"]) ** 2
