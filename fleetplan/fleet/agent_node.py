@@ -191,7 +191,7 @@ class AgentNode:
         self._lane_nominal: dict[str, float] = {}
         self._next_trim = -math.inf
         self.trims = {"n": 0, "max_abs_mps": 0.0}
-        self.prof = {"steps": 0, "step_s": 0.0}
+        self.prof = {"steps": 0, "step_s": 0.0, "step_cpu_s": 0.0, "decode_s": 0.0, "agent_s": 0.0, "put_s": 0.0}
         self.mission_plan = None
         self._legs = None
         self.node_events: list[tuple[float, str]] = []
@@ -612,6 +612,7 @@ class AgentNode:
     # -- the lockstep with the simulator ----------------------------------------------------
     def _on_steps(self, sample) -> None:
         """A tick's `fleetplan.steps/1`: this vehicle's part read, stepped, answered on `act`."""
+        a0 = time.thread_time()
         try:
             tick, msg = lockstep.decode_step(payload_bytes(sample), self.name)
         except messages.BadMessage as exc:
@@ -620,13 +621,19 @@ class AgentNode:
         if msg is None:
             return                      # this tick is not for this vehicle (lost, or not in the run)
         a = time.perf_counter()
+        ac = time.thread_time()
         with self.lock:
             reply = self.step(msg)
         reply["tick"] = tick
         data = dumps(reply)
-        self.prof["steps"] += 1
-        self.prof["step_s"] += time.perf_counter() - a
+        prof = self.prof
+        prof["steps"] += 1
+        prof["step_s"] += time.perf_counter() - a
+        b = time.thread_time()
+        prof["step_cpu_s"] += b - ac
+        prof["decode_s"] += ac - a0
         self.act_pub.put(data)
+        prof["put_s"] += time.thread_time() - b
         if msg.get("die"):
             # lost: the process ends here, as a vehicle's computer would, without a goodbye
             threading.Timer(0.05, os._exit, (0,)).start()
@@ -655,7 +662,9 @@ class AgentNode:
             self._maybe_swap()
         if self.formation and self.state == "deployed":
             self.keep_formation(t)
+        c = time.thread_time()
         a = ag.step()
+        self.prof["agent_s"] += time.thread_time() - c
         if ag.done and self.state == "deployed":
             self.state = "done"
         out.update(rpm=float(a.rpm), rudder_rad=float(a.rudder_rad), elevator_rad=float(a.elevator_rad),

@@ -22,12 +22,47 @@ import json
 
 from fleetplan.bus import messages
 
+try:        # the same JSON, ~8x faster to write and ~4x to read: a tick's readings are mostly floats
+    import msgspec
+except ImportError:             # pragma: no cover - msgspec is a dependency; plain json still works
+    msgspec = None
+
 SCHEMA = "fleetplan.steps/1"
 _STEPS = b',"steps":'
 
 
-def _dumps(obj) -> bytes:
+def _json_dumps(obj) -> bytes:
     return json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
+
+
+if msgspec is not None:
+    def _number(obj):
+        """A numpy scalar (the world's readings carry float64) written as json writes it."""
+        if isinstance(obj, float):
+            return float(obj)
+        if hasattr(obj, "item"):
+            return obj.item()
+        raise TypeError(f"Object of type {type(obj).__name__} is not JSON serializable")
+
+    _encode = msgspec.json.Encoder(enc_hook=_number).encode
+    _decode = msgspec.json.Decoder().decode
+    _DecodeError = (ValueError, UnicodeDecodeError)       # msgspec.DecodeError is a ValueError
+
+    def _loads(data: bytes):
+        try:
+            return _decode(data)
+        except msgspec.DecodeError:
+            # what msgspec refuses and json reads (NaN in a dying agent's final account): json's say
+            return json.loads(data)
+
+    def _dumps(obj) -> bytes:
+        out = _encode(obj)
+        # msgspec writes a NaN or infinity as null: where a null appears, json decides (and
+        # refuses a non-finite number, as it always has)
+        return _json_dumps(obj) if b"null" in out else out
+else:                           # pragma: no cover
+    _dumps, _loads = _json_dumps, json.loads
+    _DecodeError = (ValueError, UnicodeDecodeError)
 
 
 def encode_steps(t: float, tick: int, steps: dict[str, dict]) -> bytes:
@@ -52,8 +87,8 @@ def decode_step(payload: bytes, name: str) -> tuple[int, dict | None]:
     payload = bytes(payload)
     i = payload.find(_STEPS)
     try:
-        head = json.loads(payload[:i] + b"}") if i > 0 else None
-    except (ValueError, UnicodeDecodeError):
+        head = _loads(payload[:i] + b"}") if i > 0 else None
+    except _DecodeError:
         head = None
     if not isinstance(head, dict) or head.get("schema") != SCHEMA:
         raise messages.BadMessage(f"not a {SCHEMA} object")
@@ -66,8 +101,8 @@ def decode_step(payload: bytes, name: str) -> tuple[int, dict | None]:
     base = i + len(_STEPS)
     try:
         a, b = (int(x) for x in span)
-        step = json.loads(payload[base + a: base + b])
-    except (TypeError, ValueError, UnicodeDecodeError):
+        step = _loads(payload[base + a: base + b])
+    except (TypeError, *_DecodeError):
         raise messages.BadMessage(f"{SCHEMA}: no readable step for '{name}' at {span!r}") from None
     return tick, messages.validate(step, expect="fleetplan.step/1")
 
@@ -75,8 +110,8 @@ def decode_step(payload: bytes, name: str) -> tuple[int, dict | None]:
 def decode_act(payload: bytes) -> dict:
     """An agent's validated `fleetplan.act/1` (with its `tick`), or `messages.BadMessage`."""
     try:
-        msg = json.loads(payload)
-    except (ValueError, UnicodeDecodeError):
+        msg = _loads(payload)
+    except _DecodeError:
         raise messages.BadMessage("not JSON") from None
     msg = messages.validate(msg, expect="fleetplan.act/1")
     if not isinstance(msg.get("tick"), int):

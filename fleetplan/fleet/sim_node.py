@@ -476,7 +476,7 @@ class SimNode:
         pending_sync = None
         wall0 = time.perf_counter()
         cpu0 = time.process_time()
-        prof = {"world_s": 0.0, "lockstep_s": 0.0, "ticks": 0, "mavlink_step_s": 0.0, "mavlink_sync_s": 0.0}
+        prof = {"world_s": 0.0, "lockstep_s": 0.0, "encode_s": 0.0, "wait_s": 0.0, "ticks": 0, "mavlink_step_s": 0.0, "mavlink_sync_s": 0.0}
         while world.t < self.t_stop - 1e-9 and active:
             a = time.perf_counter()
             world.step(self.tick_s)
@@ -555,7 +555,10 @@ class SimNode:
                 steps[n] = {"schema": "fleetplan.step/1", "vehicle": n, "t": now, "readings": readings,
                             "inbox": due[n], "want_report": want[n], "link": not muted(self.faults, n, now),
                             "die": n in dying}
+            e = time.perf_counter()
+            prof["encode_s"] += e - b
             replies = self._exchange(now, steps)
+            prof["wait_s"] += time.perf_counter() - e
             if pending_sync is not None:
                 self._sync_end(pending_sync, now)
                 pending_sync = None
@@ -624,6 +627,9 @@ class SimNode:
             result.profile.update(mavlink_step_s=prof["mavlink_step_s"], mavlink_sync_s=prof["mavlink_sync_s"])
         steps = [a.profile for a in records.values() if a.profile]
         result.profile["agents_step_s"] = sum(p.get("step_s", 0.0) for p in steps)
+        for k in ("decode_s", "agent_s", "put_s", "step_cpu_s"):
+            result.profile[f"agents_{k}"] = sum(p.get(k, 0.0) for p in steps)
+        result.profile["encode_s"], result.profile["wait_s"] = prof["encode_s"], prof["wait_s"]
         self.result = result
         return self.write(result) if self.out is not None else {}
 
