@@ -2,6 +2,7 @@
 MAVLink (fleetplan.mavlink.world_vehicle), met by our ground side over UDP on 127.0.0.1."""
 
 import math
+import time
 from dataclasses import replace
 
 import pytest
@@ -73,6 +74,11 @@ def test_it_flies_its_uploaded_waypoints_on_the_simulators_clock_once_armed_and_
     assert _command(link, mav.MAV_CMD_MISSION_START, 0.0, 0.0) == mav.MAV_RESULT_DENIED   # not armed
     assert _command(link, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0) == mav.MAV_RESULT_ACCEPTED
     assert _command(link, mav.MAV_CMD_MISSION_START, 0.0, 0.0) == mav.MAV_RESULT_ACCEPTED
+    # the vehicle's thread marks the start just after its ACK has gone out (so that nothing it
+    # sends once the world moves on can overtake the ACK): allow it that moment
+    deadline = time.monotonic() + 2.0
+    while not wv.start_acked and time.monotonic() < deadline:
+        time.sleep(0.005)
     assert wv.start_acked and wv.guidance.flying
     t0 = world.t
     while world.t < t0 + 60.0:                   # one minute of sim time, as fast as it goes
