@@ -41,7 +41,7 @@ from fleetplan.clock import SimClock
 from fleetplan.fleet import collab, compact, hold, lockstep
 from fleetplan.fleet.plan_doc import plan_from_doc
 from fleetplan.fleet.retiming import apply_retime, retime_updates
-from fleetplan.fleet.wire import Tally, dumps, payload_bytes
+from fleetplan.fleet.wire import Tally, dumps, parse, payload_bytes
 from fleetplan.vehicle_io import Actuators, SensorReading
 
 NAV_PERIOD_S = 1.0
@@ -238,8 +238,7 @@ class AgentNode:
 
     def _on_clock(self, sample) -> None:
         try:
-            msg = json.loads(payload_bytes(sample))
-            messages.validate(msg, expect="fleetplan.clock/1")
+            msg = parse(payload_bytes(sample), expect="fleetplan.clock/1")
         except (ValueError, messages.BadMessage) as exc:
             self.tally.add("malformed", str(exc), sample.key_expr, None)
             return

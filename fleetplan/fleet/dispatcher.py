@@ -39,7 +39,7 @@ from fleetplan.bus.auth import Rejected, Signer, Verifier, body_bytes
 from fleetplan.bus.session import open_session
 from fleetplan.fleet import compact
 from fleetplan.fleet.retiming import apply_retime, retime_updates, run_in_start
-from fleetplan.fleet.wire import Tally, dumps, payload_bytes
+from fleetplan.fleet.wire import Tally, dumps, parse, payload_bytes
 
 SENDER = "dispatcher"
 SILENT_S = 15.0
@@ -191,8 +191,7 @@ class Dispatcher:
     # -- subscriptions --------------------------------------------------------------------------
     def _on_clock(self, sample) -> None:
         try:
-            msg = json.loads(payload_bytes(sample))
-            messages.validate(msg, expect="fleetplan.clock/1")
+            msg = parse(payload_bytes(sample), expect="fleetplan.clock/1")
         except (ValueError, messages.BadMessage) as exc:
             self.tally.add("malformed", str(exc), sample.key_expr, None)
             return
@@ -202,7 +201,7 @@ class Dispatcher:
 
     def _on_nav(self, sample) -> None:
         try:
-            msg = messages.validate(json.loads(payload_bytes(sample)), expect="fleetplan.nav/1")
+            msg = parse(payload_bytes(sample), expect="fleetplan.nav/1")
         except (ValueError, messages.BadMessage) as exc:
             self.tally.add("malformed", str(exc), sample.key_expr, self.now())
             return
@@ -218,7 +217,7 @@ class Dispatcher:
 
     def _on_status(self, sample) -> None:
         try:
-            msg = messages.validate(json.loads(payload_bytes(sample)), expect="fleetplan.status/1")
+            msg = parse(payload_bytes(sample), expect="fleetplan.status/1")
         except (ValueError, messages.BadMessage) as exc:
             self.tally.add("malformed", str(exc), sample.key_expr, self.now())
             return
@@ -227,7 +226,7 @@ class Dispatcher:
 
     def _on_ship(self, sample) -> None:
         try:
-            msg = messages.validate(json.loads(payload_bytes(sample)), expect="fleetplan.shipnav/1")
+            msg = parse(payload_bytes(sample), expect="fleetplan.shipnav/1")
         except (ValueError, messages.BadMessage) as exc:
             self.tally.add("malformed", str(exc), sample.key_expr, self.now())
             return
@@ -508,8 +507,7 @@ class Dispatcher:
 
     def _on_tick(self, query) -> None:
         try:
-            msg = json.loads(payload_bytes(query))
-            messages.validate(msg, expect="fleetplan.clock/1")
+            msg = parse(payload_bytes(query), expect="fleetplan.clock/1")
         except (ValueError, messages.BadMessage) as exc:
             self.tally.add("malformed", str(exc), query.key_expr, self.now())
             query.reply_err(str(exc).encode())

@@ -9,11 +9,9 @@ from __future__ import annotations
 import json
 import threading
 from collections import Counter
-from pathlib import Path
 
 from fleetplan.bus import messages
 from fleetplan.bus.auth import Rejected, Verifier
-from fleetplan.plan import Plan, read_plan
 
 
 def dumps(msg: dict) -> bytes:
@@ -69,12 +67,4 @@ def authenticated(verifier: Verifier, payload: bytes, now: float, *, senders: se
     return messages.validate(msg, expect=expect)
 
 
-def plan_from_dict(doc: dict, scratch: Path) -> Plan:
-    """A Plan from plan.json's JSON object (as a mission message carries it)."""
-    scratch.mkdir(parents=True, exist_ok=True)
-    path = scratch / "plan.json"
-    path.write_text(json.dumps(doc))
-    return read_plan(path)
-
-
-__all__ = ["Rejected", "Tally", "authenticated", "dumps", "parse", "payload_bytes", "plan_from_dict"]
+__all__ = ["Rejected", "Tally", "authenticated", "dumps", "parse", "payload_bytes"]
