@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -14,6 +15,16 @@ import fleetplan  # noqa: F401  (settles MAVLink 2 before any test module import
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("FLEETPLAN_SHARED", ROOT.parent / "shared"))
 MISSIONS = ROOT / "missions"
+
+
+def wait_until(cond, timeout_s: float = 5.0, poll_s: float = 0.02) -> bool:
+    """Whether `cond()` came true within `timeout_s` (asked once more at the deadline)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if cond():
+            return True
+        time.sleep(poll_s)
+    return bool(cond())
 
 
 def shared_path(*parts: str) -> Path:

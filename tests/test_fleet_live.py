@@ -11,6 +11,7 @@ import pytest
 from fleetplan.bus import keys, messages
 from fleetplan.bus.auth import Signer
 from fleetplan.bus.session import open_session
+from tests.conftest import wait_until
 from tests.fleet_fixtures import live_fleet, plan_small
 
 KEY = bytes(range(32))
@@ -27,15 +28,6 @@ def fleet(plan_dir):
     """A router, one client-mode agent per vehicle and a client-mode dispatcher."""
     with live_fleet(plan_dir, KEY) as f:
         yield f
-
-
-def _wait(cond, timeout_s=5.0):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(0.02)
-    return cond()
 
 
 def test_missions_are_delivered_through_the_router_and_acknowledged(fleet):
@@ -74,7 +66,7 @@ def test_forged_mission_and_rogue_abort_are_rejected_and_counted(fleet):
         rogue.put(keys.fleet_cmd("alpha"), json.dumps(messages.command("ABORT")).encode())
         rogue.put(keys.vehicle("alpha", target.name, "cmd"),
                   Signer(KEY, "alpha", "auv9").sign(messages.command("ABORT"), t=d.now()))
-        assert _wait(lambda: target.tally.rejected >= 3)
+        assert wait_until(lambda: target.tally.rejected >= 3)
     assert ack["ok"] is False and "bad mac" in ack["reason"]
     assert all(a.state == "ready" for a in agents)          # nobody aborted
     assert any("not allowed" in r for r in target.tally.reasons)
@@ -85,11 +77,11 @@ def test_replayed_dispatcher_command_is_rejected(fleet):
     d.wait_alive(5.0)
     d.deliver(timeout_s=10.0)
     item = d.command("DEPLOY")
-    assert _wait(lambda: all(a.state == "deployed" for a in agents))
+    assert wait_until(lambda: all(a.state == "deployed" for a in agents))
     with open_session(mode="client", connect=[ep]) as rogue:
         time.sleep(0.2)
         rogue.put(item["key"], item["payload"].encode())          # the same bytes again
-        assert _wait(lambda: all(a.tally.rejected >= 1 for a in agents))
+        assert wait_until(lambda: all(a.tally.rejected >= 1 for a in agents))
     assert all("replayed" in " ".join(a.tally.reasons) for a in agents)
 
 
@@ -102,7 +94,7 @@ def test_lost_agent_is_detected_by_liveliness_within_5_s(fleet):
     victim = agents[1]
     t0 = time.monotonic()
     victim.close()
-    assert _wait(lambda: any(x["vehicle"] == victim.name for x in d.lost), 5.0)
+    assert wait_until(lambda: any(x["vehicle"] == victim.name for x in d.lost), 5.0)
     assert time.monotonic() - t0 < 5.0
     rec = next(x for x in d.lost if x["vehicle"] == victim.name)
     assert rec["uncovered_points"] > 0 and rec["extra_passes"]
@@ -119,7 +111,7 @@ def _deployed(fleet):
     d.deliver(timeout_s=10.0)
     d.command("DEPLOY")
     d.deployed = True
-    assert _wait(lambda: all(a.state == "deployed" for a in agents))
+    assert wait_until(lambda: all(a.state == "deployed" for a in agents))
     assert all(a.fetch_plan() for a in agents)
     return plan, agents, d
 
@@ -137,7 +129,7 @@ def test_retimed_vehicle_keeps_its_helm_and_its_lane_gate_times_shift_by_the_del
     gates = {n: b.gate_time for n, b in lanes.items()}
     deadlines = dict(a.agent.staging.deadlines)
     rec = d.retime(2, 30.0)
-    assert _wait(lambda: a.retimed)
+    assert wait_until(lambda: a.retimed)
     assert a.agent.helm is helm and flown.completed and helm.bb.num("LEG") == 2.0
     for n, b in lanes.items():
         shift = 30.0 if n.endswith("_p2") or n.endswith("_p3") else 0.0
@@ -171,7 +163,7 @@ def test_fleet_hold_keeps_each_vehicle_at_its_depth_on_station_until_resume(flee
         before = _decide(a, t, 7.3)
         assert before.ok and before.depth_m is not None
     d.command("HOLD")
-    assert _wait(lambda: all(a.state == "hold" for a in agents))
+    assert wait_until(lambda: all(a.state == "hold" for a in agents))
     for a in agents:
         held = _decide(a, t + 1.0, 7.3)
         # at the depth the hold found it (not the surface), under way round its station
@@ -179,7 +171,7 @@ def test_fleet_hold_keeps_each_vehicle_at_its_depth_on_station_until_resume(flee
         assert held.states.get("fleet_hold") in ("running", "active")
         assert all(s == "idle" for n, s in held.states.items() if n.startswith("leg"))
     d.command("RESUME")
-    assert _wait(lambda: all(a.state == "deployed" for a in agents))
+    assert wait_until(lambda: all(a.state == "deployed" for a in agents))
     for a in agents:
         resumed = _decide(a, t + 2.0, 7.3)
         assert resumed.ok and resumed.states.get("fleet_hold") == "idle"

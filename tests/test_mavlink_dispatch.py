@@ -3,13 +3,13 @@ missions delivered and acknowledged, a synchronised DEPLOY, the fleet followed, 
 
 import contextlib
 import dataclasses
-import time
 
 import pytest
 
 from fleetplan.bus.auth import Signer, Verifier
 from fleetplan.bus.session import open_session
 from fleetplan.mavlink.bridge import FastClock, MavlinkBridge
+from tests.conftest import wait_until
 from tests.mavlink_helpers import free_tcp_port, sim_vehicle
 from tests.plan_fixtures import synthetic_plan
 
@@ -46,15 +46,6 @@ def mavlink_fleet_under_dispatch():
         yield plan, d, bridges, clock
 
 
-def _wait(pred, timeout_s):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        time.sleep(0.05)
-    return False
-
-
 def test_the_dispatcher_delivers_deploys_and_follows_mavlink_vehicles():
     with mavlink_fleet_under_dispatch() as (plan, d, bridges, clock):
         d.wait_alive(10)
@@ -71,7 +62,7 @@ def test_the_dispatcher_delivers_deploys_and_follows_mavlink_vehicles():
             d.tick(clock.now(), [])
             st = d.fleet_status()["vehicles"]
             return all(st[n]["state"] == "deployed" and st[n]["alive"] for n in st)
-        assert _wait(all_active, 10)
+        assert wait_until(all_active, 10)
         status = d.fleet_status()["vehicles"]
         assert all(status[n]["north"] is not None and status[n]["leg"] for n in status)
         assert not d.lost
@@ -84,9 +75,9 @@ def test_a_retiming_from_the_dispatcher_reaches_mavlink_vehicles_as_it_reaches_n
         d.wait_alive(10)
         d.deliver(timeout_s=20)
         d.tick(clock.now(), [])
-        assert _wait(lambda: all(b._deployed for b, _ in bridges.values()), 5)
+        assert wait_until(lambda: all(b._deployed for b, _ in bridges.values()), 5)
         sent = d.command("RETIME", pass_index=0, delta_s=6.0)
-        assert _wait(lambda: all(b.retimed for b, _ in bridges.values()), 10)
+        assert wait_until(lambda: all(b.retimed for b, _ in bridges.values()), 10)
         t_now = retime_of_command(sent["payload"])["t"]     # wherever the command carries it
         expected = apply_retime(plan, plan, t_now=t_now, pass_index=0, delta_s=6.0)
         for name, (b, sub) in bridges.items():

@@ -18,6 +18,7 @@ from fleetplan.mavlink.bridge import FastClock, MavlinkBridge
 from fleetplan.mavlink.mission_items import home_of
 from fleetplan.mavlink.telemetry import VehicleView, fold, nav_mode_of, state_of
 from fleetplan.mavlink.vehicle import P_SURFACE_HPA, RHO_G
+from tests.conftest import wait_until
 from tests.mavlink_helpers import free_tcp_port, sim_vehicle
 from tests.plan_fixtures import synthetic_plan
 
@@ -64,18 +65,9 @@ def mavlink_fleet(time_scale=1.0, clock=None):
                 s.undeclare()
 
 
-def _wait(pred, timeout_s):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        time.sleep(0.05)
-    return False
-
-
 def test_nav_reports_carry_the_contract_fields_in_the_plans_local_frame():
     with mavlink_fleet() as (plan, sub, bridge, _d, seen, clock):
-        assert _wait(lambda: len(seen["nav"]) >= 3, 5)
+        assert wait_until(lambda: len(seen["nav"]) >= 3, 5)
         nav = seen["nav"][-1]
         lat, lon = ned_to_geodetic(sub.state.north, sub.state.east, sub.origin)
         n, e, _ = geodetic_to_ned(lat, lon, plan.origin)
@@ -103,9 +95,9 @@ def test_deploy_on_the_bus_starts_the_mission_on_time_and_nav_follows_the_plan()
                                signer.sign(messages.command("DEPLOY", "auv1"), clock.now()))
                 time.sleep(0.2)
             return any(s["state"] == "deployed" for s in seen["status"])
-        assert _wait(deployed, 5)
+        assert wait_until(deployed, 5)
         started = next(s["t"] for s in seen["status"] if s["state"] == "deployed")
-        assert _wait(lambda: sum(m["mode"] == "active" for m in seen["nav"]) >= 8, 8)
+        assert wait_until(lambda: sum(m["mode"] == "active" for m in seen["nav"]) >= 8, 8)
         navs = [m for m in seen["nav"] if m["mode"] == "active"]
         assert sub.state.seq >= 3           # it has reached waypoints and gone on
         lags = [s.get("schedule_lag_m") for s in seen["status"] if s["state"] == "deployed"]
@@ -135,16 +127,16 @@ def test_deploy_on_the_bus_starts_the_mission_on_time_and_nav_follows_the_plan()
 
 def test_a_vehicle_whose_heartbeat_stops_is_reported_lost_within_5_s():
     with mavlink_fleet() as (plan, sub, bridge, _d, seen, clock):
-        assert _wait(lambda: "SampleKind.PUT" in seen["alive"], 5)
+        assert wait_until(lambda: "SampleKind.PUT" in seen["alive"], 5)
         t0 = time.monotonic()
         sub.silent.set()
-        assert _wait(lambda: any(s["state"] == "lost" for s in seen["status"]), 5)
+        assert wait_until(lambda: any(s["state"] == "lost" for s in seen["status"]), 5)
         lost_after = time.monotonic() - t0
-        assert _wait(lambda: "SampleKind.DELETE" in seen["alive"], 2)
+        assert wait_until(lambda: "SampleKind.DELETE" in seen["alive"], 2)
         # and comes back when the heartbeat does
         n_put = seen["alive"].count("SampleKind.PUT")
         sub.silent.clear()
-        assert _wait(lambda: seen["alive"].count("SampleKind.PUT") > n_put, 5)
+        assert wait_until(lambda: seen["alive"].count("SampleKind.PUT") > n_put, 5)
     assert lost_after < 5.0
 
 
