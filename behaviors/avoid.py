@@ -94,37 +94,43 @@ class AvoidCollision(Behavior):
             return None
         # one row per contact: relative position and contact velocity
         rows = []
+        now, osx, osy = self.time_s, self.osx, self.osy
+        trig = self.__dict__.setdefault("_trig", {})
+        completed, inner, outer = self.completed_dist, self.pwt_inner_dist, self.pwt_outer_dist
         for c in chosen:
-            cx, cy = c.at(self.time_s)
-            px, py = cx - self.osx, cy - self.osy
+            # a contact's heading only changes with its next report: its sine and cosine too
+            hit = trig.get(c.name)
+            if hit is None or hit[0] is not c:
+                h = math.radians(c.heading_deg)
+                hit = trig[c.name] = (c, math.sin(h), math.cos(h))
+            _, sin_h, cos_h = hit
+            dt = max(0.0, now - c.time_s)          # Contact.at, term for term
+            px = c.x_m + c.speed_mps * dt * sin_h - osx
+            py = c.y_m + c.speed_mps * dt * cos_h - osy
             r = math.hypot(px, py)
-            if r > self.completed_dist:
+            if r > completed:
                 continue
-            w = self._weight(r)
-            if w <= 0:
+            if r <= inner:                          # `_weight`, its first two cases inline
+                w = 1.0
+            elif r >= outer:
                 continue
-            h = math.radians(c.heading_deg)
-            rows.append((px, py, c.speed_mps * math.sin(h), c.speed_mps * math.cos(h), w))
+            else:
+                w = self._weight(r)
+                if w <= 0:
+                    continue
+            rows.append((px, py, c.speed_mps * sin_h, c.speed_mps * cos_h, w))
         if not rows:
             return None
         a = np.asarray(rows, dtype=np.float32)   # float32: 0.1 mm at 1 km, half the memory traffic
-        px, py, cvx, cvy = (a[:, i:i + 1] for i in range(4))
-        w = a[:, 4]
-        # velocity of each contact relative to ownship, per candidate (heading, speed) cell
-        wx = np.subtract(cvx, dom.cell_vx32)
-        wy = np.subtract(cvy, dom.cell_vy32)
-        w2 = wx * wx
-        w2 += wy * wy
+        px, py, w = a[:, 0:1], a[:, 1:2], a[:, 4]
+        wx, wy, w2, nw2 = self._relative_velocity(rows, a)
         dot = px * wx
         dot += py * wy
-        np.maximum(w2, 1e-12, out=w2)
-        t = np.divide(dot, w2, out=wx)            # time of closest approach, clipped to [0, T]
-        np.negative(t, out=t)
+        t = np.divide(dot, nw2)                    # time of closest approach, clipped to [0, T]
         np.maximum(t, 0.0, out=t)
         np.minimum(t, self.time_on_leg, out=t)
         # squared CPA range |p + w t|^2 = p^2 + t (2 p.w + t |w|^2), computed in place
-        c = w2
-        c *= t
+        c = w2 * t
         c += dot
         c += dot
         c *= t
@@ -139,6 +145,29 @@ class AvoidCollision(Behavior):
         hs = (w @ c).astype(np.float64).reshape(dom.n_hc, dom.n_sc)
         self.post("AVOIDING", "true")
         return Objective(pwt=self.pwt, hs=hs)
+
+    def _relative_velocity(self, rows, a):
+        """Each contact's velocity relative to ownship in every (heading, speed) cell, with
+        |w|^2 (floored) and its negative. They depend on the contacts' reported velocities
+        only, not on where anyone is, so they are kept until a contact reports again (the
+        float32 grids, bit for bit, as computed in full)."""
+        dom = self.domain
+        key = tuple((r[2], r[3]) for r in rows)
+        hit = self.__dict__.get("_relvel")
+        if hit is not None and hit[0] == key and hit[1] is dom:
+            return hit[2]
+        cvx, cvy = a[:, 2:3], a[:, 3:4]
+        wx = np.subtract(cvx, dom.cell_vx32)
+        wy = np.subtract(cvy, dom.cell_vy32)
+        w2 = wx * wx
+        w2 += wy * wy
+        np.maximum(w2, 1e-12, out=w2)
+        # -(p.w / |w|^2) is p.w / -|w|^2 exactly (IEEE division is sign-symmetric)
+        grids = (wx, wy, w2, np.negative(w2))
+        for g in grids:
+            g.flags.writeable = False
+        self._relvel = (key, dom, grids)
+        return grids
 
     def on_inactive_state(self):
         self.post("AVOIDING", "false")

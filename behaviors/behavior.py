@@ -355,9 +355,12 @@ class Behavior:
         self.helm_iteration = helm_iteration
         self.state_ok = True
         old = self.state
-        if self.check_updates():
+        flags = self.flags
+        # (the `if`s in front of calls skip calls that would return at once)
+        if self.update_var and self.check_updates():
             self.on_set_param_complete()
-        self.check_duration_reset()
+        if self.duration_reset_var:
+            self.check_duration_reset()
         new = self.is_runnable()
         self.on_every_state(new)
         if new == "completed":
@@ -375,17 +378,19 @@ class Behavior:
             self.on_idle_state()
             self._update_state_durations("idle")
         elif new == "running":
-            self._post_duration_status()
+            if self.duration_status:
+                self._post_duration_status()
             if old == "idle":
                 self.on_idle_to_run_state()
             obj = self.on_run_state()
             if old in ("idle", ""):
                 self.post_flags("runflag")
-            self.post_flags("runxflag")
+            if flags["runxflag"]:
+                self.post_flags("runxflag")
             if obj is not None and obj.pwt <= 0:
                 obj = None
             if obj is not None:
-                if old != "active":
+                if old != "active" and flags["activeflag"]:
                     self.post_flags("activeflag")
                 new = "active"
             else:
@@ -415,20 +420,25 @@ class Behavior:
     def check_conditions(self) -> bool:
         # A condition is a pure function of the values of the variables it names: the result
         # is kept until one of them changes (an idle behaviour's conditions are otherwise
-        # re-parsed and compared at every helm iteration, most of an idle set's cost).
+        # re-parsed and compared at every helm iteration, most of an idle set's cost). Nothing
+        # posted to the blackboard since the last look (its post counter unchanged, as between
+        # the two looks of one iteration): the same result without reading the values.
         conds = self.conditions
         if not conds:
             return True
-        get = self.bb.get
+        bb = self.bb
         cache = self.__dict__.get("_cond_cache")
         if cache is None or cache[0] != len(conds):
             names = tuple(dict.fromkeys(v for c in conds for v in c.variables))
-            cache = [len(conds), names, None, False]
+            cache = [len(conds), names, None, False, -1, None]
             self._cond_cache = cache
-        key = tuple(map(self.bb._vals.get, cache[1]))   # the blackboard's values, read in C
+        elif cache[4] == bb._seq and cache[5] is bb:
+            return cache[3]
+        key = tuple(map(bb._vals.get, cache[1]))   # the blackboard's values, read in C
         if key != cache[2]:
             cache[2] = key
-            cache[3] = all(c.evaluate(get) for c in conds)
+            cache[3] = all(c.evaluate(bb.get) for c in conds)
+        cache[4], cache[5] = bb._seq, bb
         return cache[3]
 
     def is_runnable(self) -> str:

@@ -99,9 +99,12 @@ class Blackboard:
 
     # -- posting ---------------------------------------------------------------------------
     def post(self, var: str, value, time_s: float | None = None) -> None:
-        if isinstance(value, bool):
+        tv = type(value)
+        if tv is float or tv is str:      # most posts: kept as they are (what the tests below give)
+            pass
+        elif isinstance(value, bool):
             value = "true" if value else "false"
-        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+        elif isinstance(value, (int, float)):
             value = float(value)
         else:
             value = str(value)

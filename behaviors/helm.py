@@ -123,9 +123,10 @@ class Helm:
         states = {}
         pending: list[tuple[str, object, bool, str]] = []
         keep = []
+        iteration = self.iteration
         for b in self.behaviors:
             try:
-                obj = b.iterate(time_s, self.iteration)
+                obj = b.iterate(time_s, iteration)
             except Exception as exc:          # a faulty behaviour halts the helm; it never crashes it
                 obj = None
                 b.post_error(f"internal error: {type(exc).__name__}: {exc}")
@@ -134,10 +135,11 @@ class Helm:
                 owners.append(b)
             if not b.state_ok:
                 halted = True
+            name, state = b.name, b.state
             if b._posts:
-                pending.extend((var, val, rep, b.name) for var, val, rep in b._posts)
-            states[b.name] = b.state
-            if b.state != "completed":
+                pending.extend([(var, val, rep, name) for var, val, rep in b._posts])
+            states[name] = state
+            if state != "completed":
                 keep.append(b)
         self.behaviors = keep         # completed behaviours leave the set, as in MOOS
         for var, val, rep, who in pending:

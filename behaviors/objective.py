@@ -67,6 +67,10 @@ class Domain:
         object.__setattr__(self, "cell_vy", np.cos(h)[:, None] * self.cell_speed_mps[None, :])
         object.__setattr__(self, "cell_vx32", self.cell_vx.ravel().astype(np.float32))
         object.__setattr__(self, "cell_vy32", self.cell_vy.ravel().astype(np.float32))
+        # the solver's fixed helpers: row indices of the cell grids, the speed grid's padding
+        object.__setattr__(self, "hc_index", np.arange(n_h // kh))
+        object.__setattr__(self, "sc_index", np.arange(n_sc))
+        object.__setattr__(self, "s_pad", np.full(n_sc * ks - n_s, -np.inf))
 
     def snap_heading(self, heading_deg: float) -> float:
         return float(self.heading_deg[int(round((heading_deg % 360.0) / self.heading_step_deg)) % len(self.heading_deg)])
@@ -104,10 +108,42 @@ def zaic_peak(grid: np.ndarray, summit: float, peakwidth: float, basewidth: floa
     return out
 
 
+_SORTED: dict = {}          # id(grid) -> (grid, is it non-decreasing): see `_wrapped_distance`
+
+
+def _wrapped_distance(grid: np.ndarray, summit: float, wrap: float) -> np.ndarray:
+    """|(grid - summit + wrap/2) mod wrap - wrap/2|, the same bits as with np.remainder.
+
+    numpy's float remainder is slow (fmod and a sign fix per element, half a heading
+    ZAIC's cost). On a sorted grid x = grid - summit + wrap/2 is sorted, and while
+    -wrap <= x < 2 wrap the remainder is x + wrap below 0 (the very sum numpy's sign fix
+    makes), x on [0, wrap) and x - wrap above (exact, by Sterbenz's lemma, as fmod is):
+    two index searches and two slice updates."""
+    half = wrap / 2.0
+    x = grid - summit
+    x += half
+    hit = _SORTED.get(id(grid))
+    if hit is None or hit[0] is not grid:
+        if len(_SORTED) >= 256:
+            _SORTED.clear()
+        hit = _SORTED[id(grid)] = (grid, bool(grid.ndim == 1 and grid.size > 0
+                                              and np.all(grid[1:] >= grid[:-1])))
+    if hit[1] and -wrap <= x[0] and x[-1] < 2.0 * wrap:
+        i0 = int(x.searchsorted(0.0))
+        i1 = int(x.searchsorted(wrap))
+        if i0:
+            x[:i0] += wrap
+        if i1 < len(x):
+            x[i1:] -= wrap
+    else:
+        x %= wrap
+    x -= half
+    return np.abs(x, out=x)
+
+
 def _zaic_peak(grid, summit, peakwidth, basewidth, summitdelta, minutil, maxutil, wrap) -> np.ndarray:
     if wrap:
-        half = wrap / 2.0
-        d = np.abs((grid - summit + half) % wrap - half)
+        d = _wrapped_distance(grid, summit, wrap)
     else:
         d = np.abs(grid - summit)
     sd = summitdelta if peakwidth > 0 else 0.0
@@ -188,48 +224,97 @@ class Solution:
 
 def solve(domain: Domain, objectives: list[Objective]) -> Solution:
     """The decision maximising sum(pwt * utility) over the objectives' variables."""
-    H = S = D = HS = None
+    hs_t, h_t, s_t, d_t = [], [], [], []
     for o in objectives:
         w = o.pwt
         if o.heading is not None:
-            H = o.heading * w if H is None else H + o.heading * w
+            h_t.append((o.heading, w))
         if o.speed is not None:
-            S = o.speed * w if S is None else S + o.speed * w
+            s_t.append((o.speed, w))
         if o.depth is not None:
-            D = o.depth * w if D is None else D + o.depth * w
+            d_t.append((o.depth, w))
         if o.hs is not None:
-            HS = o.hs * w if HS is None else HS + o.hs * w
+            hs_t.append((o.hs, w))
     util = 0.0
     heading = speed = depth = None
-    if D is not None:
-        i = int(np.argmax(D))
-        depth, util = float(domain.depth_m[i]), util + float(D[i])
-    if HS is None:
-        if H is not None:
-            i = int(np.argmax(H))
-            heading, util = float(domain.heading_deg[i]), util + float(H[i])
-        if S is not None:
-            i = int(np.argmax(S))
-            speed, util = float(domain.speed_mps[i]), util + float(S[i])
+    if d_t:
+        i, best = _facts(domain, d_t).best()
+        depth, util = float(domain.depth_m[i]), util + best
+    if not hs_t:
+        if h_t:
+            i, best = _facts(domain, h_t).best()
+            heading, util = float(domain.heading_deg[i]), util + best
+        if s_t:
+            i, best = _facts(domain, s_t).best()
+            speed, util = float(domain.speed_mps[i]), util + best
         return Solution(heading, speed, depth, util)
     kh, ks = domain.hs_heading_cell, domain.hs_speed_cell
-    n_h, n_s = len(domain.heading_deg), len(domain.speed_mps)
-    if H is None:
-        H = np.zeros(n_h)
-    if S is None:
-        S = np.zeros(n_s)
+    HS = _weighted_sum(hs_t)
+    H = _weighted_sum(h_t) if h_t else np.zeros(len(domain.heading_deg))
     Hc = H.reshape(domain.n_hc, kh)
     h_in = Hc.argmax(axis=1)
-    h_best = Hc[np.arange(domain.n_hc), h_in]
-    pad = domain.n_sc * ks - n_s
-    Sp = np.concatenate([S, np.full(pad, -np.inf)]) if pad else S
-    Sc = Sp.reshape(domain.n_sc, ks)
-    s_in = Sc.argmax(axis=1)
-    s_best = Sc[np.arange(domain.n_sc), s_in]
+    h_best = Hc[domain.hc_index, h_in]
+    if s_t:
+        s_in, s_best = _facts(domain, s_t).cells()
+    else:
+        s_in, s_best = _Facts(domain, np.zeros(len(domain.speed_mps))).cells()
     total = HS + h_best[:, None] + s_best[None, :]
-    flat = int(np.argmax(total))
+    flat = int(total.argmax())
     ci, cj = divmod(flat, domain.n_sc)
     hi = ci * kh + int(h_in[ci])
     si = cj * ks + int(s_in[cj])
     return Solution(float(domain.heading_deg[hi]), float(domain.speed_mps[si]), depth,
                     util + float(total[ci, cj]))
+
+
+def _weighted_sum(terms) -> np.ndarray:
+    """sum(piece * pwt), added up in the objectives' order."""
+    piece, w = terms[0]
+    acc = piece * w
+    for piece, w in terms[1:]:
+        acc = acc + piece * w
+    return acc
+
+
+class _Facts:
+    """One decision variable's weighted sum and what the solver reads of it: the best index
+    and value, and per coupled cell (speeds) the best index and value."""
+    __slots__ = ("domain", "arr", "_best", "_cells")
+
+    def __init__(self, domain: Domain, arr: np.ndarray) -> None:
+        self.domain, self.arr, self._best, self._cells = domain, arr, None, None
+
+    def best(self) -> tuple[int, float]:
+        if self._best is None:
+            i = int(self.arr.argmax())
+            self._best = (i, float(self.arr[i]))
+        return self._best
+
+    def cells(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._cells is None:
+            dom, S = self.domain, self.arr
+            Sp = np.concatenate([S, dom.s_pad]) if len(dom.s_pad) else S
+            Sc = Sp.reshape(dom.n_sc, dom.hs_speed_cell)
+            s_in = Sc.argmax(axis=1)
+            self._cells = (s_in, Sc[dom.sc_index, s_in])
+        return self._cells
+
+
+_FACTS: dict = {}     # (id(piece), pwt, id(domain)) -> (piece, domain, facts)
+
+
+def _facts(domain: Domain, terms) -> _Facts:
+    """The facts of a variable's terms. A lone read-only piece (a cached ZAIC: a constant
+    depth, a leg's speed) is the same at every iteration, and so are its facts: kept."""
+    if len(terms) == 1 and not terms[0][0].flags.writeable:
+        piece, w = terms[0]
+        key = (id(piece), w, id(domain))
+        hit = _FACTS.get(key)
+        if hit is not None and hit[0] is piece and hit[1] is domain:
+            return hit[2]
+        facts = _Facts(domain, piece * w)
+        if len(_FACTS) >= 4096:
+            _FACTS.clear()
+        _FACTS[key] = (piece, domain, facts)
+        return facts
+    return _Facts(domain, _weighted_sum(terms))

@@ -116,10 +116,11 @@ def course_speed_objective(beh: Behavior, heading_to_deg: float, speed: float,
     """MOOS BHV_Waypoint's coupled course/speed ZAICs (kept as two separable pieces)."""
     dom = beh.domain
     crs = zaic_peak(dom.heading_deg, heading_to_deg, 0.0, 180.0, 50.0, 0.0, 100.0, wrap=360.0)
-    crs = crs + zaic_peak(dom.heading_deg, beh.osh, 30.0, 180.0, 5.0, 0.0, 20.0, wrap=360.0)
+    crs += zaic_peak(dom.heading_deg, beh.osh, 30.0, 180.0, 5.0, 0.0, 20.0, wrap=360.0)  # (a fresh array)
     spd = zaic_peak(dom.speed_mps, speed, speed / 2.0, 1.6, 20.0, 0.0, 100.0)
     # OF_Coupler normalises each function to [0, its weight] before adding them
-    return Objective(pwt=beh.pwt, heading=_normalize(crs, course_pct), speed=_normalize(spd, speed_pct))
+    return Objective(pwt=beh.pwt, heading=_normalize_new(crs, course_pct, inplace=True),
+                     speed=_normalize(spd, speed_pct))
 
 
 _NORMALIZED: dict = {}    # id(read-only piece), top -> (piece, normalised piece)
@@ -140,11 +141,18 @@ def _normalize(u: np.ndarray, top: float) -> np.ndarray:
     return _normalize_new(u, top)
 
 
-def _normalize_new(u: np.ndarray, top: float) -> np.ndarray:
-    lo, hi = float(u.min()), float(u.max())
+def _normalize_new(u: np.ndarray, top: float, inplace: bool = False) -> np.ndarray:
+    lo, hi = float(_min(u)), float(_max(u))
     if hi - lo <= 0:
         return np.zeros_like(u)
+    if inplace:
+        u -= lo
+        u *= top / (hi - lo)
+        return u
     return (u - lo) * (top / (hi - lo))
+
+
+_min, _max = np.minimum.reduce, np.maximum.reduce    # ndarray.min/max without their wrappers
 
 
 class Waypoint(Behavior):
