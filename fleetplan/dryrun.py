@@ -131,13 +131,42 @@ def _tick(world, cfg: AgentConfig) -> float:
     return max(float(world.dt), 1.0 / cfg.control_hz)
 
 
+WORKERS_ENV = "FLEETPLAN_AGENT_WORKERS"     # 1 or 2: overrides `default_workers` (e.g. for `fleetplan dryrun`)
+
+
 def default_workers(n_agents: int) -> int:
-    """Processes to step the agents in by default: one. The second process (`workers=2`) is
-    exact but meets the first at every tick (4 Hz simulated); measured on this project's
-    2-vCPU machine, the meetings cost what the second core gains (bundled mission, idle
-    machine: 80x wall with two, 84x with one; a busy machine makes two far slower). It is
-    there for machines where a core to spare is real, and for fleets larger than the world."""
+    """Processes to step the agents in by default: one, or $FLEETPLAN_AGENT_WORKERS. The second
+    process (`workers=2`) is exact but wakes the other twice every tick (4 Hz simulated), and
+    the world's step cannot overlap the agents' (they read what it produced, it needs their
+    commands): the most it can save is half the agents' share of a tick (~1.3x on idle
+    cores). On this project's shared 2-vCPU machine it loses: bundled mission, load 7-10,
+    alternating full runs, two processes took 0.91x, 1.67x and 2.97x the one-process wall
+    time; their critical path was 1.05x shorter than one process's CPU, the two processes
+    spending ~1.3x the CPU for the same work (each wake-up resumes on cold caches, often on
+    the core of the process that woke it). `python tests/bench/bench_dryrun.py --speed-only
+    --repeat 3` measures it again. It is there for machines with a core to spare."""
+    import os
+
+    env = os.environ.get(WORKERS_ENV, "").strip()
+    if env:
+        try:
+            return max(1, int(env))
+        except ValueError:
+            from fleetplan.errors import UserError
+            raise UserError(f"{WORKERS_ENV} must be a whole number of processes (1 or 2), not {env!r}",
+                            key=WORKERS_ENV) from None
     return 1
+
+
+def remote_agents(names: list[str], workers: int) -> list[str]:
+    """The agents a second process steps (`workers` = 2): the later half, the larger when the
+    count is odd. The world's step cannot overlap the agents' (they read what it produced,
+    it needs their commands), so the tick is world + the longer of the two processes' agent
+    phases + the hand-over: halves balance it (measured per agent and tick, bundled mission:
+    0.36 ms in the child, its unpickling and pickling included, 0.35 ms in the parent)."""
+    if workers < 2 or len(names) < 2:
+        return []
+    return list(names[len(names) // 2:])
 
 
 def _fly(result: DryRunResult, clock: SimClock, tick_s: float, t_stop: float, progress,
@@ -154,8 +183,7 @@ def _fly(result: DryRunResult, clock: SimClock, tick_s: float, t_stop: float, pr
     inbox: list[tuple[float, str, SensorReading]] = []
     msgs = result.messages
     workers = default_workers(len(names)) if workers is None else int(workers)
-    # the child takes the larger half: the parent also steps the world
-    remote = set(names[0::2]) if workers > 1 and len(names) > 1 else set()
+    remote = set(remote_agents(names, workers))
     index = {n: world.names.index(n) for n in remote}
     order = [agents[n] for n in names if n not in remote]
     done = {n: agents[n].done for n in names}
@@ -174,9 +202,8 @@ def _fly(result: DryRunResult, clock: SimClock, tick_s: float, t_stop: float, pr
             cpu_parent = time.process_time() - cpu0
             # what the run takes on two otherwise idle cores: the parent's CPU with each tick's
             # agent phase counted as the longer of the two processes' (load-independent; it
-            # leaves out the wake-up latency of the pipe, ~0.1 ms a tick on an idle machine)
-            worker = {"wait_s": round(pool.wait_s, 3), "cpu_s": round(pool.child_cpu_s, 3),
-                      "tick_cpu_s": round(pool.tick_cpu_s, 3),
+            # leaves out the wake-ups' latency: `worker` send_s, wait_s, child_idle_s show it)
+            worker = {**pool.stats(), "local_agents_cpu_s": round(crit["local_s"], 3),
                       "critical_path_cpu_s": round(cpu_parent - crit["local_s"] + crit["overlap_s"], 3)}
             pool = None
             for n, ag in back.items():
@@ -203,6 +230,10 @@ def _fly_loop(result, clock, tick_s, t_stop, progress, pool, remote, index, orde
     link = world.link
     msgs = result.messages
     t_sim = t_agents = 0.0
+    rnames = pool.remote if pool is not None else []      # the child's agents, by position
+    rindex = [index[n] for n in rnames]
+    rpos = {n: k for k, n in enumerate(rnames)}
+    rdrivers = [agents[n].driver for n in rnames]
     while world.t < t_stop - 1e-9:
         a = time.perf_counter()
         world.step(tick_s)
@@ -222,8 +253,9 @@ def _fly_loop(result, clock, tick_s, t_stop, progress, pool, remote, index, orde
                         agents[dst].receive(reading)
                     msgs["delivered"] += 1
         if pool is not None:
-            pool.start_tick(now, {n: world._take(i) for n, i in index.items()}, remote_inbox,
-                            [n for n in remote if now >= next_report[n]])
+            pool.start_tick(now, [world._take(i) for i in rindex],
+                            [(rpos[n], r) for n, r in remote_inbox.items()] if remote_inbox else None,
+                            {k for k, n in enumerate(rnames) if now >= next_report[n]})
         c_local = time.process_time() if pool is not None else 0.0
         for ag in order:
             ag.step()
@@ -234,8 +266,7 @@ def _fly_loop(result, clock, tick_s, t_stop, progress, pool, remote, index, orde
             # the two processes step their agents at once: the tick's critical path is the longer
             crit["local_s"] += c_local
             crit["overlap_s"] += max(c_local, pool.last_tick_cpu_s)
-            for n, (commands, is_done, rep) in replies.items():
-                drv = agents[n].driver
+            for n, drv, (commands, is_done, rep) in zip(rnames, rdrivers, replies):
                 for act in commands:
                     drv.command(act)
                 done[n] = is_done

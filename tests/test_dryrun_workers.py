@@ -1,9 +1,17 @@
 """The dry run on two cores: agents stepped in a second process, in lockstep with the world,
 fly exactly as they do in one process (same readings, messages and clock, in the same order)."""
 
-import numpy as np
+import multiprocessing
 
-from fleetplan.dryrun import default_workers, dry_run
+import numpy as np
+import pytest
+
+from fleetplan.agent import pool as pool_module
+from fleetplan.agent.pool import AgentPool
+from fleetplan.clock import SimClock
+from fleetplan.dryrun import WORKERS_ENV, default_workers, dry_run, remote_agents
+from fleetplan.errors import UserError
+from fleetplan.vehicle_io import Actuators
 from tests.dryrun_fixtures import short_plan
 
 
@@ -42,6 +50,86 @@ def test_agents_returned_from_the_second_process_drive_their_vehicles_again():
         assert agent.clock.now() == two.world.t
 
 
-def test_one_process_is_the_default_and_two_are_asked_for():
+def test_one_process_is_the_default_and_two_are_asked_for(monkeypatch):
+    monkeypatch.delenv(WORKERS_ENV, raising=False)
     assert default_workers(1) == 1 and default_workers(7) == 1
     assert dry_run(short_plan(3), seed=0, t_stop=20.0).profile["agent_workers"] == 1
+
+
+def test_the_environment_chooses_the_processes_and_rejects_a_non_number(monkeypatch):
+    monkeypatch.setenv(WORKERS_ENV, "2")
+    assert default_workers(7) == 2
+    monkeypatch.setenv(WORKERS_ENV, "two")
+    with pytest.raises(UserError, match=WORKERS_ENV):
+        default_workers(7)
+
+
+def test_the_second_process_takes_the_later_half_of_the_agents():
+    names = [f"auv{k}" for k in range(1, 8)]
+    assert remote_agents(names, 2) == names[3:]          # 4 of 7: halves, the larger when odd
+    assert remote_agents(names[:4], 2) == names[2:4]
+    assert remote_agents(names, 1) == [] and remote_agents(names[:1], 2) == []
+
+
+class _EchoAgent:
+    """Commands what it read (rows of one column block) and reports its clock; fails on request."""
+
+    def __init__(self, name, fail_at=None):
+        self.name, self.fail_at, self.done = name, fail_at, False
+        self.clock, self.driver, self.got = SimClock(0.0), _Driver(name), []
+
+    def receive(self, reading):
+        self.got.append(reading)
+
+    def step(self):
+        now = self.clock.now()
+        if self.fail_at is not None and now >= self.fail_at:
+            raise ValueError(f"{self.name} failed at {now}")
+        rows = self.driver.read()
+        self.driver.command(Actuators(float(len(rows)), now, float(len(self.got))))
+
+    def report(self):
+        return {"t": self.clock.now()}
+
+
+class _Driver:
+    def __init__(self, name):
+        self.name = name
+
+    def read(self):
+        return []
+
+
+def _block(n):
+    return [("depth", ("t", "depth_m"), [[0.1 * k for k in range(n)], [4.0] * n])]
+
+
+@pytest.mark.parametrize("start", ["fork, a buffer too small for some ticks", "spawn, the pipe only"])
+def test_every_tick_crosses_unchanged_through_the_buffer_or_the_pipe(monkeypatch, start):
+    monkeypatch.setattr(pool_module, "BUFFER_BYTES", 256)
+    if start.startswith("spawn"):
+        monkeypatch.setattr(pool_module, "_context", lambda: multiprocessing.get_context("spawn"))
+    pool = AgentPool({"a": _EchoAgent("a"), "b": _EchoAgent("b")}, ["a", "b"])
+    try:
+        for tick, n in enumerate((2, 5000, 3)):
+            pool.start_tick(0.25 * (tick + 1), [_block(n), _block(1)], [(1, ["hello"])], {0})
+            (cmd_a, done_a, rep_a), (cmd_b, _, rep_b) = pool.finish_tick()
+            assert cmd_a == [Actuators(float(n), 0.25 * (tick + 1), 0.0)] and not done_a
+            assert cmd_b == [Actuators(1.0, 0.25 * (tick + 1), float(tick + 1))]
+            assert rep_a == {"t": 0.25 * (tick + 1)} and rep_b is None
+        back = pool.close()
+    finally:
+        pool.terminate()
+    assert [len(back[n].got) for n in ("a", "b")] == [0, 3] and back["a"].driver is None
+
+
+def test_an_agent_failing_in_the_second_process_raises_in_the_first_with_its_traceback():
+    pool = AgentPool({"a": _EchoAgent("a", fail_at=0.5)}, ["a"])
+    try:
+        pool.start_tick(0.25, [_block(1)], None, set())
+        pool.finish_tick()
+        pool.start_tick(0.5, [_block(1)], None, set())
+        with pytest.raises(RuntimeError, match="a failed at 0.5"):
+            pool.finish_tick()
+    finally:
+        pool.terminate()

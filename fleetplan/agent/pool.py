@@ -1,27 +1,41 @@
 """Agents stepped in a second process, in lockstep with the world: a dry run on two cores.
 
-    pool = AgentPool(agents, remote=["auv1", "auv3"])   # forks; the child steps its copies
-    pool.start_tick(now, taken, inbox, reports_due)    # hands the tick over, returns at once
+    pool = AgentPool(agents, remote=["auv4", "auv5"])   # forks; the child steps its copies
+    pool.start_tick(now, taken, inbox, due)            # hands the tick over, returns at once
     ...                                                 # the parent steps its own agents meanwhile
-    out = pool.finish_tick()                            # {name: (commands, done, report)}
+    out = pool.finish_tick()                            # [(commands, done, report)] in `remote` order
     agents = pool.close()                               # the child's agents back (logs, filter, helm)
 
 Lockstep keeps a run exact: each remote agent sees what it would see in one process (the same
 readings, messages and clock, in the same order), and its commands reach the world before the
 world's next step, so the numbers do not depend on the machine's load or on where an agent ran.
-The readings cross as plain columns (`sim_stub.world.World._take`), turned into rows in the
-child; each tick costs one message each way.
+The readings cross as plain columns (`sim_stub.world.World._take`); the child hands them to its
+agents the way the world's own driver would (columns if it offers `take`, rows otherwise).
+
+A tick is a millisecond or two, so the hand-over is kept small: one pickle (protocol 5) each way
+of plain lists and tuples (agents by position, commands as (rpm, rudder, elevator)), through a
+shared buffer, with a semaphore as the wake-up (a futex: no socket, no select; a socket's
+synchronous wake-up also pulls the woken process onto the waker's core, where it preempts the
+process that should be stepping its own agents meanwhile). The pipe stays for what is rare or
+large: the agents coming back at the end, a child's traceback, an oversized tick.
 """
 
 from __future__ import annotations
 
+import mmap
 import multiprocessing as mp
+import os
+import pickle
 import time
 import traceback
 
 from fleetplan.clock import SimClock
+from fleetplan.vehicle_io import Actuators
 
 REPLY_TIMEOUT_S = 120.0     # one tick of four agents takes milliseconds; this means the child is stuck
+PROTOCOL = 5
+BUFFER_BYTES = 1 << 22      # a tick's hand-over is a few kB; larger ones go through the pipe
+_VIA_PIPE = 0               # the length word of a buffer whose message is on the pipe instead
 
 
 class _RelayDriver:
@@ -30,54 +44,112 @@ class _RelayDriver:
 
     def __init__(self, name: str) -> None:
         self.name = name
-        self.pending: list = []
+        self.pending: list = []     # World._take columns
         self.commands: list = []
 
     def read(self) -> list:
+        from sim_stub.world import readings_from
+        out, self.pending = self.pending, []
+        return readings_from(out)
+
+    def command(self, actuators) -> None:
+        self.commands.append((actuators.rpm, actuators.rudder_rad, actuators.elevator_rad))
+
+
+class _ColumnRelayDriver(_RelayDriver):
+    """The relay of a world whose driver hands its readings over as columns (`take`)."""
+
+    def take(self) -> list:
         out, self.pending = self.pending, []
         return out
 
-    def command(self, actuators) -> None:
-        self.commands.append(actuators)
+
+class _Channel:
+    """One shared buffer each way and a semaphore per direction: a message is its length word
+    and its pickle; length `_VIA_PIPE` says it went through the pipe."""
+
+    def __init__(self, ctx) -> None:
+        self.to_child, self.to_parent = ctx.Semaphore(0), ctx.Semaphore(0)
+        self.down = mmap.mmap(-1, BUFFER_BYTES)     # anonymous: shared with the forked child
+        self.up = mmap.mmap(-1, BUFFER_BYTES)
+
+    @staticmethod
+    def put(buf: mmap.mmap, data: bytes) -> bool:
+        n = len(data)
+        if n + 8 > len(buf):
+            buf[:8] = _VIA_PIPE.to_bytes(8, "little")
+            return False
+        buf[8:8 + n] = data
+        buf[:8] = n.to_bytes(8, "little")
+        return True
+
+    @staticmethod
+    def get(buf: mmap.mmap):
+        n = int.from_bytes(buf[:8], "little")
+        return None if n == _VIA_PIPE else buf[8:8 + n]
+
+    def close(self) -> None:
+        self.down.close()
+        self.up.close()
 
 
-def _serve(conn, agents: dict) -> None:
-    from sim_stub.world import readings_from
-
+def _serve(conn, agents: dict, chan: _Channel | None) -> None:
     cpu0 = time.process_time()
+    perf, cpu = time.perf_counter, time.process_time
+    loads, dumps = pickle.loads, pickle.dumps
+    parent = os.getppid()
+    idle_s = 0.0
+
+    def reply(msg) -> None:
+        data = dumps(msg, PROTOCOL)
+        on_pipe = chan is None or not chan.put(chan.up, data)
+        if chan is not None:
+            chan.to_parent.release()
+        if on_pipe:     # after the release: the parent reads it while it is being written
+            conn.send_bytes(data)
+
+    def arrived() -> bool:
+        return chan.to_child.acquire(timeout=1.0) if chan is not None else conn.poll(1.0)
+
     try:
         clock = SimClock(min(ag.clock.now() for ag in agents.values()))
-        drivers = {}
+        order = []
         for name, ag in agents.items():
-            drivers[name] = ag.driver = _RelayDriver(name)
+            relay = _ColumnRelayDriver if hasattr(ag.driver, "take") else _RelayDriver
+            d = ag.driver = relay(name)
             ag.clock = clock
+            order.append((ag, d))
         while True:
-            msg = conn.recv()
-            if msg[0] == "tick":
-                _, now, taken, inbox, due = msg
-                c0 = time.process_time()
-                clock.advance_to(now)
-                for name, readings in inbox.items():
-                    for reading in readings:
-                        agents[name].receive(reading)
-                out = {}
-                for name, ag in agents.items():
-                    d = drivers[name]
-                    d.pending = readings_from(taken.get(name, ()))
-                    d.commands = []
-                    ag.step()
-                    out[name] = (d.commands, ag.done, ag.report() if name in due else None)
-                conn.send(("ok", (out, time.process_time() - c0)))
-            elif msg[0] == "close":
+            w = perf()
+            while not arrived():
+                if os.getppid() != parent:
+                    return          # the parent is gone: nobody to answer
+            c0 = cpu()
+            idle_s += perf() - w
+            data = chan.get(chan.down) if chan is not None else None
+            msg = loads(data if data is not None else conn.recv_bytes())
+            if msg is None:
                 for ag in agents.values():
                     ag.driver = ag.clock = None
-                conn.send(("agents", (agents, time.process_time() - cpu0)))
+                reply(("agents", (agents, cpu() - cpu0, idle_s)))
                 return
-            else:
-                raise ValueError(f"unknown request {msg[0]!r}")
+            now, taken, inbox, due = msg
+            clock.advance_to(now)
+            if inbox:
+                for k, readings in inbox:
+                    receive = order[k][0].receive
+                    for reading in readings:
+                        receive(reading)
+            out = []
+            for k, (ag, d) in enumerate(order):
+                d.pending = taken[k]
+                d.commands = []
+                ag.step()
+                out.append((d.commands, ag.done, ag.report() if k in due else None))
+            reply(("ok", out, cpu() - c0))
     except Exception:   # the parent raises it: a child's failure must not pass as a hang
         try:
-            conn.send(("error", traceback.format_exc()))
+            reply(("error", traceback.format_exc()))
         except Exception:
             pass
     finally:
@@ -86,7 +158,8 @@ def _serve(conn, agents: dict) -> None:
 
 def _context():
     methods = mp.get_all_start_methods()
-    # fork: the child starts with the agents already built (no pickling, no re-import)
+    # fork: the child starts with the agents already built (no pickling, no re-import), and
+    # shares the anonymous buffers
     return mp.get_context("fork" if "fork" in methods else "spawn")
 
 
@@ -95,50 +168,83 @@ class AgentPool:
         self.remote = list(remote)
         ctx = _context()
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(child, {n: agents[n] for n in self.remote}),
+        # the shared buffers reach the child only through fork; spawned, all goes by the pipe
+        self._chan = _Channel(ctx) if ctx.get_start_method() == "fork" else None
+        self._proc = ctx.Process(target=_serve, args=(child, {n: agents[n] for n in self.remote}, self._chan),
                                  name="fleetplan-agents", daemon=True)
         self._proc.start()
         child.close()
-        self._busy = False
+        self.ticks = 0
+        self.bytes_sent = 0
+        self.send_s = 0.0           # the parent's time handing ticks over (pickling, writing, waking)
         self.wait_s = 0.0           # the parent's time waiting for the child's reply
-        self.tick_cpu_s = 0.0       # the child's CPU time stepping agents, summed over ticks
+        self.recv_s = 0.0           # the parent's time reading and unpickling replies
+        self.tick_cpu_s = 0.0       # the child's CPU time per tick (unpickling, stepping, pickling)
         self.last_tick_cpu_s = 0.0
         self.child_cpu_s = None     # the child's CPU time, known after close()
+        self.child_idle_s = None    # the child's time waiting for the parent, known after close()
 
-    def start_tick(self, now: float, taken: dict, inbox: dict, reports_due) -> None:
-        """Hand over one tick: per remote agent its readings (World._take columns), the
-        messages that reached it, and whether its report is due."""
-        self._conn.send(("tick", now, taken, inbox, frozenset(reports_due)))
-        self._busy = True
+    def _send(self, msg) -> None:
+        data = pickle.dumps(msg, PROTOCOL)
+        self.bytes_sent += len(data)
+        chan = self._chan
+        on_pipe = chan is None or not chan.put(chan.down, data)
+        if chan is not None:
+            chan.to_child.release()
+        if on_pipe:
+            self._conn.send_bytes(data)
+
+    def start_tick(self, now: float, taken: list, inbox: list | None, due: set) -> None:
+        """Hand over one tick: per remote agent (in `remote` order) its readings (World._take
+        columns); the messages that reached them, [(position in `remote`, [readings])] or None;
+        the positions whose report is due."""
+        t = time.perf_counter()
+        self._send((now, taken, inbox, due))
+        self.send_s += time.perf_counter() - t
 
     def _reply(self):
-        conn = self._conn
         waited = 0.0
-        while not conn.poll(1.0):
+        chan = self._chan
+        while not (chan.to_parent.acquire(timeout=1.0) if chan is not None else self._conn.poll(1.0)):
             waited += 1.0
             if not self._proc.is_alive() or waited >= REPLY_TIMEOUT_S:
                 raise RuntimeError("the dry run's agent process stopped answering "
                                    f"(exit code {self._proc.exitcode})")
-        kind, payload = conn.recv()
-        if kind == "error":
-            raise RuntimeError("an agent failed in the dry run's agent process:\n" + payload)
-        return payload
-
-    def finish_tick(self) -> dict:
-        """{name: (commands sent to its driver this tick, done, report or None)}."""
-        self._busy = False
         t = time.perf_counter()
-        out, self.last_tick_cpu_s = self._reply()
+        data = chan.get(chan.up) if chan is not None else None
+        msg = pickle.loads(data if data is not None else self._conn.recv_bytes())
+        self.recv_s += time.perf_counter() - t
+        if msg[0] == "error":
+            raise RuntimeError("an agent failed in the dry run's agent process:\n" + msg[1])
+        return msg
+
+    def finish_tick(self) -> list:
+        """[(commands sent to its driver this tick, as Actuators; done; report or None)] per
+        remote agent, in `remote` order."""
+        t = time.perf_counter()
+        _, out, self.last_tick_cpu_s = self._reply()
         self.wait_s += time.perf_counter() - t
         self.tick_cpu_s += self.last_tick_cpu_s
-        return out
+        self.ticks += 1
+        return [([Actuators(*c) for c in cmds], done, rep) for cmds, done, rep in out]
+
+    def stats(self) -> dict:
+        """Where the hand-over's time goes (seconds, summed over ticks; wait_s includes the
+        child's own stepping, child_idle_s is the child waiting for the parent)."""
+        out = {"ticks": self.ticks, "bytes_sent": self.bytes_sent, "send_s": self.send_s,
+               "wait_s": self.wait_s, "recv_s": self.recv_s, "tick_cpu_s": self.tick_cpu_s}
+        if self.child_cpu_s is not None:
+            out.update(cpu_s=self.child_cpu_s, child_idle_s=self.child_idle_s)
+        return {k: round(v, 3) if isinstance(v, float) else v for k, v in out.items()}
 
     def close(self) -> dict:
         """Stop the child; returns its agents (driver and clock unset: the caller reattaches)."""
-        self._conn.send(("close",))
-        agents, self.child_cpu_s = self._reply()
+        self._send(None)
+        _, (agents, self.child_cpu_s, self.child_idle_s) = self._reply()
         self._proc.join(timeout=30)
         self._conn.close()
+        if self._chan is not None:
+            self._chan.close()
         return agents
 
     def terminate(self) -> None:

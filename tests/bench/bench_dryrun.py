@@ -15,7 +15,9 @@
    critical-path CPU second (the parent's CPU with each tick's agent phase counted as the
    longer of the two processes': the wall time on two otherwise idle cores, independent of the
    machine's load); `--baseline REV` adds the code of git revision REV (e.g. the commit before
-   a change) measured in the same run, for a ratio; and the whole `fleetplan dryrun` command
+   a change) measured in the same run, for a ratio; `--repeat N` flies one and two processes
+   alternately N times each and keeps medians and every run with its load (the hand-over's
+   own timings beside each two-process run); and the whole `fleetplan dryrun` command
    end to end (imports, mission generation, the flight, writing the run and its picture).
    The machine is shared: compare ratios from one run, not absolute seconds across runs.
 Median and worst over seeds. Writes tests/bench/results/dryrun.json.
@@ -180,18 +182,46 @@ def end_to_end(plan_dir: Path, workdir: Path) -> dict:
             "x_cpu": _x(s["sim_s"], cpu), "flight_x_wall": s.get("x_real_time")}
 
 
-def speed(workdir: Path, baseline_rev: str | None, e2e: bool) -> dict:
+def _median_row(rows: list[dict]) -> dict:
+    """The run of median wall speed, with the medians of the other speeds beside it."""
+    rows = sorted(rows, key=lambda r: r["x_wall"] or 0.0)
+    out = dict(rows[len(rows) // 2])
+    for k in ("x_wall", "x_cpu", "x_critical_path"):
+        out[k + "_median"] = round(float(np.median([r[k] or 0.0 for r in rows])), 1)
+        out[k] = out[k + "_median"]
+    out["runs"] = len(rows)
+    return out
+
+
+def speed(workdir: Path, baseline_rev: str | None, e2e: bool, repeat: int = 1) -> dict:
+    """One process and two, alternately (the order swapped each round), `repeat` times each:
+    on a shared machine the load changes from minute to minute, so only pairs run in the
+    same minutes compare; the medians and every run (with the load when it began) are kept."""
     from sim_stub.config import load_sim_config
     plan_dir = bundled_plan(workdir)
     plan = read_plan(plan_dir)
     out = {"load_average_1min": os.getloadavg()[0]}
     out["default_workers"] = default_workers(len(plan.vehicles))
-    for label, workers in (("two_processes", 2), ("one_process", 1)):
-        cfg = load_sim_config(None, {"ranging": {"interval_s": 2.0}})
-        c0 = time.process_time()
-        r = dry_run(plan, seed=0, sim_config=cfg, workers=workers)
-        cpu = time.process_time() - c0 + (r.profile.get("worker") or {}).get("cpu_s", 0.0)
-        out[label] = _speed_row(r, cpu)
+    runs: dict = {"two_processes": [], "one_process": []}
+    pairs = (("two_processes", 2), ("one_process", 1))
+    for k in range(repeat):
+        for label, workers in (pairs if k % 2 == 0 else pairs[::-1]):
+            cfg = load_sim_config(None, {"ranging": {"interval_s": 2.0}})
+            load = os.getloadavg()[0]
+            c0 = time.process_time()
+            r = dry_run(plan, seed=0, sim_config=cfg, workers=workers)
+            cpu = time.process_time() - c0 + (r.profile.get("worker") or {}).get("cpu_s", 0.0)
+            row = {**_speed_row(r, cpu), "round": k, "load_average_1min": round(load, 2)}
+            if r.profile.get("worker"):
+                row["hand_over"] = r.profile["worker"]
+            runs[label].append(row)
+            print(f"speed, round {k}, {label}: {row['x_wall']}x wall, {row['x_cpu']}x CPU, "
+                  f"{row['x_critical_path']}x critical path (load {load:.1f})", flush=True)
+    for label, rows in runs.items():
+        out[label] = _median_row(rows) if repeat > 1 else rows[0]
+    out["runs"] = runs
+    out["speedup_of_two_wall_per_round"] = [
+        round(b["wall_s"] / a["wall_s"], 3) for a, b in zip(runs["two_processes"], runs["one_process"])]
     if baseline_rev:
         out["baseline"] = b = baseline(baseline_rev, plan_dir, workdir)
         out["ratio_vs_baseline"] = {
@@ -215,12 +245,14 @@ def main(argv=None) -> int:
                     help="also time the dry run of this git revision, in the same run (a ratio)")
     ap.add_argument("--no-e2e", action="store_true", help="skip the end-to-end `fleetplan dryrun` timing")
     ap.add_argument("--speed-only", action="store_true", help="only the speed section")
+    ap.add_argument("--repeat", type=int, default=1, metavar="N",
+                    help="speed: fly one process and two alternately N times each (medians)")
     args = ap.parse_args(argv)
     seeds = 1 if args.quick else args.seeds
     work = args.workdir or Path(tempfile.mkdtemp(prefix="bench_dryrun."))
     res = {"benchmark": "dryrun", "cpu_count": os.cpu_count(), "load_average_1min_at_start": os.getloadavg()[0],
            "paper": PAPER, "targets": TARGETS, "seeds": seeds}
-    res["speed"] = sp = speed(work, args.baseline, not args.no_e2e)
+    res["speed"] = sp = speed(work, args.baseline, not args.no_e2e, args.repeat)
     print(f"speed, default: {sp['default_workers']} process(es) on this machine now")
     for label in ("two_processes", "one_process", "baseline", "end_to_end"):
         if label in sp:
@@ -228,12 +260,14 @@ def main(argv=None) -> int:
             print(f"speed, {label}: {v['x_wall']}x real time per wall second, {v['x_cpu']}x per CPU second"
                   + (f", {v['x_critical_path']}x per critical-path CPU second (two idle cores)"
                      if "x_critical_path" in v else ""))
+    print("speed, one-process wall over two-process wall, per round (> 1: two faster):",
+          sp["speedup_of_two_wall_per_round"])
     if "ratio_vs_baseline" in sp:
         print("speed, ratio vs baseline:", sp["ratio_vs_baseline"])
     print(f"speed, load average {sp['load_average_1min']:.1f} before, {sp['load_average_1min_after']:.1f} after "
           f"({os.cpu_count()} cores)")
     if args.speed_only:
-        _write(res)
+        _write(res, keep_other_sections=True)
         return 0
     res["bayview"] = bayview(seeds, args.laps)
     for k, v in res["bayview"].items():
@@ -270,9 +304,18 @@ def main(argv=None) -> int:
     return 0
 
 
-def _write(res: dict) -> None:
+def _write(res: dict, keep_other_sections: bool = False) -> None:
+    """The results file; `keep_other_sections` (--speed-only) replaces only what was measured,
+    keeping the last full run's accuracy sections beside it."""
     out = ROOT / "tests" / "bench" / "results" / "dryrun.json"
     out.parent.mkdir(parents=True, exist_ok=True)
+    if keep_other_sections and out.exists():
+        try:
+            old = json.loads(out.read_text())
+            old["met_of_last_full_run"] = old.pop("met", old.get("met_of_last_full_run"))
+            res = {**old, **res}
+        except ValueError:
+            pass
     out.write_text(json.dumps(res, indent=1) + "\n")
     print(f"wrote {out}")
 
