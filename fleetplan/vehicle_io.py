@@ -23,6 +23,28 @@ class SensorReading(NamedTuple):
     row: dict     # column -> value, "t" included
 
 
+def arrival_order(blocks) -> tuple[list[int], list[int], list[int]]:
+    """The rows of column blocks [(stream, column names, columns)] (a driver's readings as
+    columns, e.g. `sim_stub.world.World._take`) in order of arrival, as (order, owner, first):
+    `order` the row numbers counted over all blocks, block after block, sorted by arrival time
+    (a message's `t_received`, else its `t`; ties keep the blocks' order: a stable sort),
+    `owner[k]` the block of row k, `first[b]` the number of block b's first row. The one rule
+    for every route readings take (one SensorReading per row, a Zenoh step's rows, the
+    filter's column blocks), so that they all see the same sequence."""
+    keys: list = []
+    owner: list[int] = []
+    first: list[int] = []
+    for b, (_, names, cols) in enumerate(blocks):
+        first.append(len(keys))
+        names = tuple(names)
+        col = cols[names.index("t_received")] if "t_received" in names else cols[names.index("t")]
+        keys += col
+        owner += [b] * len(col)
+    if len(keys) < 2:
+        return list(range(len(keys))), owner, first
+    return sorted(range(len(keys)), key=keys.__getitem__), owner, first
+
+
 @dataclass(frozen=True)
 class Actuators:
     rpm: float = 0.0

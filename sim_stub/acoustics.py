@@ -17,6 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 
 
+SIN_10_DEG = np.sin(np.radians(10.0))
+
+
 @dataclass(frozen=True)
 class RangeRows:
     t: np.ndarray          # reception time (when the range becomes known)
@@ -30,7 +33,7 @@ class RangeRows:
 
 def _dist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     d = a - b
-    return np.sqrt((d * d).sum(axis=1))
+    return np.sqrt(np.add.reduce(d * d, axis=1))     # .sum(axis=1) without its Python wrapper
 
 
 def solve_replies(t0: np.ndarray, p0: np.ndarray, beacon_at: Callable[[np.ndarray], np.ndarray],
@@ -62,7 +65,7 @@ def corrupt(true_path_m: np.ndarray, travel_s: np.ndarray, sin_elev: np.ndarray,
     p_drop = cfg["drop_probability"] + cfg["drop_per_km"] * true_path_m / 1000.0
     keep = (rng.random(m) >= p_drop) & (true_path_m <= cfg["max_range_m"])
     # low grazing angle (< ~10 deg): surface and bottom bounces compete with the direct path
-    poor = np.clip(1.0 - sin_elev / np.sin(np.radians(10.0)), 0.0, 1.0)
+    poor = np.minimum(np.maximum(1.0 - sin_elev / SIN_10_DEG, 0.0), 1.0)
     outlier = rng.random(m) < cfg["outlier_probability"] + cfg["outlier_poor_geometry"] * poor
     drift = cfg["clock_drift_ppm"] * 1e-6
     # one way, a clock drift is an offset growing with time; round trip, only a rate error

@@ -42,10 +42,12 @@ def _dipole_sum(rx, ry, rz, mx, my, mz) -> np.ndarray:
     inv_r2 = 1.0 / r2
     inv_r3 = inv_r2 * np.sqrt(inv_r2)
     k = 3.0 * (mx * rx + my * ry + mz * rz) * inv_r2
-    bx = ((k * rx - mx) * inv_r3).sum(axis=1)
-    by = ((k * ry - my) * inv_r3).sum(axis=1)
-    bz = ((k * rz - mz) * inv_r3).sum(axis=1)
-    return MU0_4PI_NT * np.column_stack([bx, by, bz])
+    add = np.add.reduce      # .sum(axis=1) without its Python wrapper; columns filled in place of column_stack
+    b = np.empty((len(rx), 3))
+    b[:, 0] = add((k * rx - mx) * inv_r3, axis=1)
+    b[:, 1] = add((k * ry - my) * inv_r3, axis=1)
+    b[:, 2] = add((k * rz - mz) * inv_r3, axis=1)
+    return MU0_4PI_NT * b
 
 
 def rot_z(heading_rad: np.ndarray) -> np.ndarray:
@@ -88,13 +90,17 @@ class EarthField:
     drift_rate_nt_per_h: float
     drift_phase: float
 
+    def __post_init__(self) -> None:
+        ambient = self.main_ned + self.offset_ned      # constant: summed once, not per sample block
+        object.__setattr__(self, "_ambient", (ambient[None, :], np.linalg.norm(ambient)))
+
     def at(self, t: np.ndarray) -> np.ndarray:
         """(M,3) field at times t; the drift scales the whole vector (the total field moves)."""
         t = np.asarray(t, float)
-        ambient = self.main_ned + self.offset_ned
+        ambient, total = self._ambient
         d = (self.drift_amplitude_nt * np.sin(2 * np.pi * t / self.drift_period_s + self.drift_phase)
              + self.drift_rate_nt_per_h * t / 3600.0)
-        return ambient[None, :] * (1.0 + d / np.linalg.norm(ambient))[:, None]
+        return ambient * (1.0 + d / total)[:, None]
 
     def total_nt(self, t) -> np.ndarray:
         return np.linalg.norm(self.at(np.atleast_1d(t)), axis=1)
@@ -134,7 +140,9 @@ class ShipMagnet:
         my = P[:, 1] + I[:, 1] * ey[:, None]
         mz = P[:, 2] + I[:, 2] * ez[:, None]
         b = _dipole_sum(px[:, None] - X[:, 0], py[:, None] - X[:, 1], points[:, 2, None] - X[:, 2], mx, my, mz)
-        return np.column_stack([c * b[:, 0] - s * b[:, 1], s * b[:, 0] + c * b[:, 1], b[:, 2]])
+        out = np.empty_like(b)
+        out[:, 0], out[:, 1], out[:, 2] = c * b[:, 0] - s * b[:, 1], s * b[:, 0] + c * b[:, 1], b[:, 2]
+        return out
 
 
 @dataclass(frozen=True, eq=False)

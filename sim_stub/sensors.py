@@ -24,6 +24,7 @@ import numpy as np
 from sim_stub.vehicle import G
 
 EARTH_RATE = 7.2921159e-5   # rad/s
+_EARTH_RATE_NED: dict = {}   # latitude (rad) -> the Earth's rotation in NED, rad/s (the same every IMU block)
 
 
 @dataclass(frozen=True, eq=False)
@@ -87,7 +88,10 @@ def speed_mps(rpm, vi, err: VehicleErrors, speed_per_rpm, noise_mps, rng):
 
 def imu(f_body, rates_body, r_b2n, lat_rad, vi, err: VehicleErrors, cfg: dict, rng):
     m = len(f_body)
-    earth = EARTH_RATE * np.array([np.cos(lat_rad), 0.0, -np.sin(lat_rad)])
+    earth = _EARTH_RATE_NED.get(lat_rad)
+    if earth is None:
+        earth = _EARTH_RATE_NED[lat_rad] = EARTH_RATE * np.array([np.cos(lat_rad), 0.0, -np.sin(lat_rad)])
+        earth.flags.writeable = False
     w = rates_body + np.einsum("mji,j->mi", r_b2n, earth) + err.gyro_bias[vi]
     w = w + np.radians(cfg["gyro_noise_dps"]) * rng.standard_normal((m, 3))
     a = f_body + err.accel_bias[vi] + cfg["accel_noise_ug"] * 1e-6 * G * rng.standard_normal((m, 3))

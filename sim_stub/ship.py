@@ -49,6 +49,8 @@ class Ship:
         # unwrapped once: LocalTrack.at unwraps on every call, and the world asks thousands of times
         object.__setattr__(self, "_h_unwrapped", np.unwrap(np.radians(self.track.heading_deg)))
         object.__setattr__(self, "_ends", (self._end_velocity(0), self._end_velocity(-1)))
+        tr = self.track
+        object.__setattr__(self, "_span", (tr.t[0], tr.t[-1]) if len(tr.t) else (np.nan, np.nan))
 
     def _end_velocity(self, end: int) -> tuple[float, float]:
         """(v_north, v_east) the ship keeps beyond one end of its track: along the end's heading
@@ -69,14 +71,17 @@ class Ship:
         return v * math.cos(h), v * math.sin(h)
 
     def _track_time(self, t: np.ndarray) -> np.ndarray:
-        tau = self.track.t[0] + (t - self.track.t[0]) * (1.0 + self.speed_error)
+        t_first = self._span[0]
+        tau = t_first + (t - t_first) * (1.0 + self.speed_error)
         for late in self.lateness:
             tau = tau - late.delay(t)
         return tau
 
     def state(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """True (north, east, heading_rad) of the reference point at times t."""
-        t = np.atleast_1d(np.asarray(t, float))
+        if type(t) is not np.ndarray or t.dtype != np.float64 or t.ndim != 1:
+            t = np.atleast_1d(np.asarray(t, float))
+        t_first, t_last = self._span
         tau = self._track_time(t)
         tr = self.track
         n, e = _interp(tau, tr.t, tr.north), _interp(tau, tr.t, tr.east)
@@ -84,11 +89,11 @@ class Ship:
         # beyond its track the ship holds its end heading and speed (it was under way before
         # the track starts and stays so after it ends): no standstill, no jump to speed
         # (before the start on the clock itself: lateness and speed error act along the track)
-        before, after = t - tr.t[0], tau - tr.t[-1]
-        if before.min() < 0.0:
+        before, after = t - t_first, tau - t_last
+        if np.minimum.reduce(before) < 0.0:      # before.min(), without its Python wrapper
             dt = np.minimum(before, 0.0)
             n, e = n + dt * self._ends[0][0], e + dt * self._ends[0][1]
-        if after.max() > 0.0:
+        if np.maximum.reduce(after) > 0.0:
             dt = np.maximum(after, 0.0)
             n, e = n + dt * self._ends[1][0], e + dt * self._ends[1][1]
         if self.wander_m:

@@ -28,7 +28,7 @@ from fleetplan.errors import UserError
 from fleetplan.geodesy import Origin, ned_to_geodetic
 from fleetplan.geomag import earth_field_ned
 from fleetplan.plan import parse_epoch
-from fleetplan.vehicle_io import Actuators, SensorReading
+from fleetplan.vehicle_io import Actuators, SensorReading, arrival_order
 from fleetplan.vlog import VehicleLog, write_vlog
 from sim_stub import acoustics, sensors
 from sim_stub.acoustic_link import AcousticLink
@@ -36,7 +36,7 @@ from sim_stub.config import load_ship_model, load_sim_config, load_vehicle_param
 from sim_stub.current import Current
 from sim_stub.magnetics import (EarthField, ShipMagnet, VehicleMagnet, fluxgate_decimate, ned_to_body,
                                 pilings_from_config, rot_body_to_ned)
-from sim_stub.ship import Lateness, Ship
+from sim_stub.ship import Lateness, Ship, _interp
 from sim_stub.vehicle import (H_AD, H_AE, H_AN, H_CE, H_CN, H_D, H_DPITCH, H_DROLL, H_DYAW, H_E,
                               H_N, H_PITCH, H_ROLL, H_RPM, H_U, H_VD, H_VE, H_VN, H_YAW, AuvParams,
                               Fleet, body_rates)
@@ -45,6 +45,7 @@ MAG_ROWS = (H_N, H_E, H_D, H_ROLL, H_PITCH, H_YAW, H_RPM)          # what the fl
 IMU_ROWS = (H_ROLL, H_PITCH, H_YAW, H_DROLL, H_DPITCH, H_DYAW, H_AN, H_AE, H_AD)
 SHIP_REACH_M = 300.0   # beyond this a 60 m ship's field is under 0.3 nT
 CLOSING_MPS = 10.0     # vehicle and ship approach each other no faster than this
+ROW_INDEX: dict[tuple, np.ndarray] = {}   # rows tuple -> (1, R) index array for `World._interp`
 KEEP_S = 30.0          # recent states kept for interpolation (longest acoustic round trip + margin)
 
 
@@ -69,6 +70,12 @@ class SimDriver:
 
     def read(self) -> list[SensorReading]:
         return self.world._drain(self.index)
+
+    def take(self) -> list[tuple[str, tuple, list]]:
+        """The same readings as `read`, as the world's column blocks (`World._take`): for an
+        agent whose filter takes them whole (`OnboardFilter.process_columns`), without one
+        SensorReading and dict per row."""
+        return self.world._take(self.index)
 
     def command(self, actuators: Actuators) -> None:
         self.world._command(self.index, actuators)
@@ -110,6 +117,7 @@ class World:
         self.beacons = beacons
         self._beacon_ids = np.array([b.id for b in beacons], dtype=object)
         self._beacon_fixed = np.array([b.ship_index is None for b in beacons], bool)
+        self._beacon_index = np.arange(len(beacons), dtype=float)     # a ping's rows, one per transponder
         self._beacon_pos = np.array([[b.north_m, b.east_m, b.depth_m] for b in beacons], float).reshape(-1, 3)
         self._beacon_lever = np.zeros((len(beacons), 3))      # ship frame, for the ship's transponders
         for j, b in enumerate(beacons):
@@ -133,6 +141,7 @@ class World:
         self.flicker_state = a * fl["flicker_nt"] * _rng(seed, "flicker0").standard_normal((1, n * 3))
         self.link = AcousticLink(["ship", *self.names], self.position, cfg["link"], seed, self.c_water)
         self._ripple = np.array([m.ripple_nt for m in self.magnets])
+        self._vi_cache: dict[int, np.ndarray] = {}
         self.t = 0.0
         self.t_done = 0.0
         self.t_done_s = {s: 0.0 for s in self.SENSOR_STREAMS}
@@ -265,20 +274,35 @@ class World:
             return np.array([n[0], e[0], 0.0])
         i = self.names.index(name)
         T, X = self._arrays()
-        return np.array([np.interp(t, T, X[:, r, i]) for r in (H_N, H_E, H_D)])
+        return np.array([_interp(t, T, X[:, r, i]) for r in (H_N, H_E, H_D)])
 
     def _reset_buffer(self, t: float) -> None:
         self.buf_t: list[float] = []          # steps not yet converted to arrays
         self.buf_x: list = []                 # one tuple of states per vehicle per step
         self._T = np.array([t], float)
         self._X = self.fleet.x[None].copy()   # (T, rows, N) recent states
+        # _T and _X are views of [_lo, _lo + len(_T)) of these, grown in place: no copy of the
+        # whole recent past (up to a minute of states) at every tick
+        self._T_store, self._X_store, self._lo = self._T, self._X, 0
 
     def _arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """Recent (times, states); new steps are converted once, here."""
         if self.buf_t:
+            k = len(self.buf_t)
             new_x = np.asarray(self.buf_x, float).transpose(0, 2, 1)
-            self._T = np.concatenate([self._T, np.asarray(self.buf_t)])
-            self._X = np.concatenate([self._X, new_x])
+            lo = self._lo
+            hi = lo + len(self._T)
+            if hi + k > len(self._T_store):
+                # into fresh storage: views handed out before stay as they were
+                m = hi - lo
+                cap = max(2 * (m + k), 1024)
+                T_store, X_store = np.empty(cap), np.empty((cap,) + self._X.shape[1:])
+                T_store[:m], X_store[:m] = self._T, self._X
+                self._T_store, self._X_store, self._lo = T_store, X_store, 0
+                lo, hi = 0, m
+            self._T_store[hi:hi + k] = self.buf_t
+            self._X_store[hi:hi + k] = new_x
+            self._T, self._X = self._T_store[lo:hi + k], self._X_store[lo:hi + k]
             self.buf_t, self.buf_x = [], []
         return self._T, self._X
 
@@ -335,33 +359,40 @@ class World:
 
     # ---- sensors ------------------------------------------------------------------------
     def _times(self, rate_hz: float, t_a: float, t_b: float) -> np.ndarray:
-        k0 = np.floor(t_a * rate_hz + 1e-9) + 1
-        k1 = np.floor(t_b * rate_hz + 1e-9)
-        return np.arange(k0, k1 + 1) / rate_hz
+        k0 = math.floor(t_a * rate_hz + 1e-9) + 1       # math.floor: these are scalars
+        k1 = math.floor(t_b * rate_hz + 1e-9)
+        return np.arange(k0, k1 + 1, dtype=float) / rate_hz
 
     def _interp(self, T: np.ndarray, X: np.ndarray, ts: np.ndarray, rows=None) -> np.ndarray:
         """(len(ts), rows, N) states at times ts, linear between dynamics steps (only `rows` filled)."""
-        j = np.clip(np.searchsorted(T, ts), 1, len(T) - 1)
-        w = ((ts - T[j - 1]) / (T[j] - T[j - 1]))[:, None, None]
+        j = np.minimum(np.maximum(T.searchsorted(ts), 1), len(T) - 1)
+        j0 = j - 1
+        w = ((ts - T[j0]) / (T[j] - T[j0]))[:, None, None]
         if rows is None:
-            return X[j - 1] * (1.0 - w) + X[j] * w
+            return X[j0] * (1.0 - w) + X[j] * w
         S = np.zeros((len(ts),) + X.shape[1:])
-        rows = list(rows)      # the two bracketing steps first: not a copy of the whole buffer's rows
-        S[:, rows, :] = X[j - 1][:, rows, :] * (1.0 - w) + X[j][:, rows, :] * w
+        rows = tuple(rows)
+        r = ROW_INDEX.get(rows)
+        if r is None:
+            r = ROW_INDEX[rows] = np.array(rows, int)[None, :]
+        # only the bracketing steps' rows gathered (one fancy index each), not the whole buffer's
+        S[:, r[0], :] = X[j0[:, None], r] * (1.0 - w) + X[j[:, None], r] * w
         return S
 
     def _field_ned(self, ts: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(Earth field, total local field), both (M,3) flattened over (time, vehicle)."""
         n = S.shape[2]
-        earth = np.repeat(self.earth.at(ts), n, axis=0)
-        pts = np.stack([S[:, H_N, :], S[:, H_E, :], S[:, H_D, :]], -1).reshape(-1, 3)
+        earth = self.earth.at(ts).repeat(n, axis=0)
+        pts = S[:, H_N:H_D + 1, :].transpose(0, 2, 1).reshape(-1, 3)     # (time, vehicle) rows of n, e, d
         total = earth.copy()
         if self.ship is not None:
             sn, se, sh = self.ship.state(ts)
-            sne = np.repeat(np.column_stack([sn, se]), n, axis=0)
+            sne = np.empty((len(ts), 2))
+            sne[:, 0], sne[:, 1] = sn, se
+            sne = sne.repeat(n, axis=0)
             near = np.hypot(pts[:, 0] - sne[:, 0], pts[:, 1] - sne[:, 1]) < SHIP_REACH_M
             if near.any():
-                total[near] += self.ship_magnet.field_nt(pts[near], sne[near], np.repeat(sh, n)[near], earth[near])
+                total[near] += self.ship_magnet.field_nt(pts[near], sne[near], sh.repeat(n)[near], earth[near])
         for p in self.pilings:
             total += p.field_nt(pts, earth)
         return earth, total
@@ -398,6 +429,7 @@ class World:
         keep = int(np.searchsorted(T, min(oldest, t_b - KEEP_S) - 1e-9)) - 1
         if keep > 0:
             self._T, self._X = self._T[keep:], self._X[keep:]
+            self._lo += keep
 
     def flush(self) -> None:
         """Sample every stream up to now (done before any log is read or written)."""
@@ -431,7 +463,14 @@ class World:
         return S[:, r, :].reshape(-1)
 
     def _vi(self, ts):
-        return np.tile(np.arange(len(self.names)), len(ts))
+        """Vehicle index of each (time, vehicle) row; one array per block length, shared
+        (read only): np.tile costs more than the sensors it indexes for a tick's few samples."""
+        m = len(ts)
+        vi = self._vi_cache.get(m)
+        if vi is None:
+            vi = self._vi_cache[m] = np.tile(np.arange(len(self.names)), m)
+            vi.flags.writeable = False
+        return vi
 
     def _s_compass(self, ts, S, t_a, t_b):
         _, b_local = self._field_ned(ts, S)
@@ -442,7 +481,7 @@ class World:
     def _specific_force(self, S):
         f = self._flat
         R = rot_body_to_ned(f(S, H_ROLL), f(S, H_PITCH), f(S, H_YAW))
-        acc = np.column_stack([f(S, H_AN), f(S, H_AE), f(S, H_AD)])
+        acc = S[:, H_AN:H_AD + 1, :].transpose(0, 2, 1).reshape(-1, 3)    # column_stack of the three
         return R, sensors.specific_force(acc, R)
 
     def _s_attitude(self, ts, S, t_a, t_b):
@@ -464,7 +503,9 @@ class World:
     def _s_imu(self, ts, S, t_a, t_b):
         f = self._flat
         R, fb = self._specific_force(S)
-        rates = np.column_stack(body_rates(f(S, H_ROLL), f(S, H_PITCH), f(S, H_DROLL), f(S, H_DPITCH), f(S, H_DYAW)))
+        rates = np.empty((len(ts) * len(self.names), 3))
+        rates[:, 0], rates[:, 1], rates[:, 2] = body_rates(f(S, H_ROLL), f(S, H_PITCH), f(S, H_DROLL), f(S, H_DPITCH),
+                                                           f(S, H_DYAW))
         a, w = sensors.imu(fb, rates, R, self.lat_rad, self._vi(ts), self.errors, self.cfg["imu"], self.rngs["imu"])
         self._split("imu", ts, {"ax": a[:, 0], "ay": a[:, 1], "az": a[:, 2],
                                 "wx": w[:, 0], "wy": w[:, 1], "wz": w[:, 2]})
@@ -479,7 +520,7 @@ class World:
         nn = self._flat(S, H_N)[surf] + cfg["noise_m"] * g.standard_normal(k)
         ee = self._flat(S, H_E)[surf] + cfg["noise_m"] * g.standard_normal(k)
         lat, lon = ned_to_geodetic(nn, ee, self.origin)
-        tt, vi = np.repeat(ts, n)[surf], self._vi(ts)[surf]
+        tt, vi = ts.repeat(n)[surf], self._vi(ts)[surf]
         for i in range(n):
             sel = vi == i
             if sel.any():
@@ -517,7 +558,7 @@ class World:
         # motor ripple at the shaft frequency, seen through the DAQ's boxcar average
         f_shaft = np.abs(rpm) / 60.0
         atten = np.sinc(f_shaft / cfg["rate_hz"])
-        ripple = self._ripple[vi] * atten * np.sin(2 * np.pi * f_shaft * np.repeat(ts, n))
+        ripple = self._ripple[vi] * atten * np.sin(2 * np.pi * f_shaft * ts.repeat(n))
         out += ripple[:, None] * np.array([0.6, 0.3, 0.74])
         n_avg = max(1, int(round(cfg["adc_rate_hz"] / cfg["rate_hz"])))
         out = fluxgate_decimate(out, rng, n_avg=n_avg, noise_nt=cfg["noise_nt"], lsb_nt=cfg["lsb_nt"],
@@ -549,45 +590,49 @@ class World:
         n, nb = len(self.names), len(self.beacons)
         interval = cfg["interval_s"]
         one_way = cfg["mode"] == "one_way"
-        new = []
+        pings = []                          # (t0, vehicle), each to every transponder
         for i in range(n):
             phase = 0.0 if one_way else i * interval / n      # vehicles take turns interrogating
             k0 = math.floor((t_a - phase) / interval + 1e-9) + 1
             k1 = math.floor((t_b - phase) / interval + 1e-9)
             for k in range(k0, k1 + 1):
-                t0 = k * interval + phase
-                new += [(t0, i, b, t0) for b in range(nb)]
-        if not new and not (len(self.pending) and (self.pending[:, 3] <= t_b).any()):
-            return                          # nothing sent, nothing due: the common case between pings
+                pings.append((k * interval + phase, i))
+        if not pings and not (len(self.pending) and (self.pending[:, 3] <= t_b).any()):
+            return                          # nothing sent, nothing due
         P = X[:, H_N:H_D + 1, :].transpose(0, 2, 1)      # (T, N, 3) positions
 
+        T_first, T_last, j_max = T[0], T[-1], len(T) - 1
+
         def vehicles_at(t, vi):
-            tc = np.minimum(np.maximum(t, T[0]), T[-1])       # held beyond the last step
-            j = np.minimum(np.maximum(np.searchsorted(T, tc), 1), len(T) - 1)
-            w = ((tc - T[j - 1]) / (T[j] - T[j - 1]))[:, None]
-            return P[j - 1, vi] * (1 - w) + P[j, vi] * w
+            tc = np.minimum(np.maximum(t, T_first), T_last)       # held beyond the last step
+            j = np.minimum(np.maximum(T.searchsorted(tc), 1), j_max)
+            j0 = j - 1
+            w = ((tc - T[j0]) / (T[j] - T[j0]))[:, None]
+            return P[j0, vi] * (1 - w) + P[j, vi] * w
 
         def beacons_at(t, bi):
             return self._beacon_placer(bi)(t)
 
         # rows: t0, vehicle, beacon, and when the reply may have arrived (solve no earlier)
-        new = np.array(new, float).reshape(-1, 4)
-        if len(new):
-            nv, nb_ = new[:, 1].astype(int), new[:, 2].astype(int)
-            legs = 1.0 if one_way else 2.0
+        legs = 1.0 if one_way else 2.0
+        blocks = [self.pending] if len(self.pending) else []
+        for t0, i in pings:
+            new = np.empty((nb, 4))
+            new[:, 0], new[:, 1], new[:, 2] = t0, i, self._beacon_index
             # the pair's last solved path, moved on at most CLOSING_MPS since: an early
             # enough guess (a reply found not yet in is solved again when its time comes),
             # without placing vehicle and transponder anew for every ping
-            d_last, t_last = self._last_path[nv, nb_], self._last_path_t[nv, nb_]
-            d0 = np.maximum(d_last - CLOSING_MPS * (new[:, 0] - t_last), 0.0)
+            d0 = np.maximum(self._last_path[i] - CLOSING_MPS * (t0 - self._last_path_t[i]), 0.0)
             fresh = ~np.isfinite(d0)
             if fresh.any():
-                f = np.nonzero(fresh)[0]
-                d0[f] = np.linalg.norm(vehicles_at(new[f, 0], nv[f]) - beacons_at(new[f, 0], nb_[f]), axis=1)
-            new[:, 3] = new[:, 0] + legs * d0 / self.c_water - 0.05
-        pend = np.vstack([self.pending, new]) if len(self.pending) else new
+                f = fresh.nonzero()[0]
+                d0[f] = np.linalg.norm(vehicles_at(new[f, 0], np.full(len(f), i)) - beacons_at(new[f, 0], f),
+                                       axis=1)
+            new[:, 3] = t0 + legs * d0 / self.c_water - 0.05
+            blocks.append(new)
+        pend = blocks[0] if len(blocks) == 1 else np.vstack(blocks)
         pend = pend[pend[:, 0] >= T[0]]     # older than the buffer: cannot be solved (should not happen)
-        sel = np.nonzero(pend[:, 3] <= t_b)[0]
+        sel = (pend[:, 3] <= t_b).nonzero()[0]
         if not len(sel):
             self.pending = pend
             return
@@ -605,42 +650,43 @@ class World:
         self._last_path[vi, bi] = path
         self._last_path_t[vi, bi] = t0
         ready = t3 <= t_b
-        pend[sel[~ready], 3] = t3[~ready] - 0.02            # estimate from the last known position
-        done = np.zeros(len(pend), bool)
-        done[sel[ready]] = True
+        r = ready.nonzero()[0]
+        if len(r) < len(sel):
+            late = ~ready
+            pend[sel[late], 3] = t3[late] - 0.02            # estimate from the last known position
         # late replies (still in flight) wait for the next block; stale ones are dropped
-        self.pending = pend[~done & (pend[:, 0] > t_b - KEEP_S / 2)]
-        if not ready.any():
+        stay = pend[:, 0] > t_b - KEEP_S / 2
+        stay[sel[r]] = False
+        self.pending = pend[stay]
+        if not len(r):
             return
-        dz = np.abs(beacon_at(t2)[:, 2] - p0[:, 2])
-        r = ready
-        t0, vi, bi, t2, t3, path, dz = t0[r], vi[r], bi[r], t2[r], t3[r], path[r], dz[r]
+        dz = np.abs(beacon_at(t2)[r, 2] - p0[r, 2])
+        t0, vi, bi, t2, t3, path = t0[r], vi[r], bi[r], t2[r], t3[r], path[r]
         sin_el = dz / np.maximum(path, 1e-3)
         travel = (t3 - t2) if one_way else 0.5 * (t3 - t0 - cfg["turnaround_s"])
         keep, meas, outl = acoustics.corrupt(path, travel, sin_el, cfg, self.c_assumed, t3, one_way,
                                              self.rngs["ranges"])
         ids = self._beacon_ids
         for i in np.unique(vi[keep]).tolist():      # the vehicles with replies in (one or two)
-            m = keep & (vi == i)
-            order = np.argsort(t3[m], kind="stable")
-            tt = t3[m][order]
-            beacon = ids[bi[m][order]]
-            self._emit(i, "ranges", {"t": tt, "beacon": beacon, "range_m": meas[m][order],
-                                     "t_ping": t0[m][order]})
+            k = (keep & (vi == i)).nonzero()[0]
+            k = k[t3[k].argsort(kind="stable")]        # in order of arrival
+            tt = t3[k]
+            beacon = ids[bi[k]]
+            self._emit(i, "ranges", {"t": tt, "beacon": beacon, "range_m": meas[k], "t_ping": t0[k]})
             self.logs[i].setdefault("ranges_truth", []).append(
-                {"t": tt, "beacon": beacon, "true_range_m": path[m][order],
-                 "outlier": outl[m][order].astype(int)})
+                {"t": tt, "beacon": beacon, "true_range_m": path[k], "outlier": outl[k].astype(int)})
 
     def _beacon_placer(self, bi: np.ndarray):
         """positions_at(t) -> (M, 3) of the transponders `bi` at times t (M,): the fixed ones
         looked up once, the ship's from its true pose; the last answer is kept, as the
         solver asks again for the same times."""
         pos = self._beacon_pos[bi]
-        ship = np.nonzero(~self._beacon_fixed[bi])[0]
+        ship = (~self._beacon_fixed[bi]).nonzero()[0]
         if not len(ship):
             return lambda t: pos
         lever = self._beacon_lever[bi[ship]]
         lx, ly, lz = lever[:, 0], lever[:, 1], lever[:, 2]
+        pos[ship, 2] = lz                   # (pos is a copy) the lever's depth does not move
         memo: list = [None, None]
 
         def at(t):
@@ -651,7 +697,6 @@ class World:
             c, s_ = np.cos(sh), np.sin(sh)
             out[ship, 0] = sn + c * lx - s_ * ly
             out[ship, 1] = se + s_ * lx + c * ly
-            out[ship, 2] = lz
             memo[0], memo[1] = t, out
             return out
 
@@ -790,14 +835,11 @@ def readings_from(taken: list[tuple[str, tuple, list]]) -> list[SensorReading]:
     """`World._take`'s columns as one SensorReading per row, in order of arrival (a message
     carries its send time `t` and its arrival `t_received`)."""
     out: list[SensorReading] = []
-    keys: list[float] = []
     for stream, names, cols_l in taken:
         out += [SensorReading(stream, dict(zip(names, vals))) for vals in zip(*cols_l)]
-        keys += cols_l[names.index("t_received")] if "t_received" in names else cols_l[names.index("t")]
     if len(out) < 2:
         return out
-    order = sorted(range(len(out)), key=keys.__getitem__)
-    return [out[k] for k in order]
+    return [out[k] for k in arrival_order(taken)[0]]
 
 
 def first_order_filter(e: np.ndarray, a: float, z: np.ndarray, block: int = 64) -> tuple[np.ndarray, np.ndarray]:

@@ -25,7 +25,7 @@ import numpy as np
 from fleetplan.agent.controllers import (DepthGains, DepthState, HeadingGains, RpmFit, SpeedGains,
                                          SpeedState, depth_control, heading_control, speed_control)
 from fleetplan.nav.onboard import OnboardConfig, OnboardFilter
-from fleetplan.vehicle_io import Actuators, SensorReading
+from fleetplan.vehicle_io import Actuators, SensorReading, arrival_order
 
 TWO_PI = 2.0 * math.pi
 SHIP_FIT_DRIFT_FRAC = 0.05   # a fitted ship carried forward is off by this share of its run since the fit
@@ -176,6 +176,15 @@ def _arc(h1: float, r: float, dt):
     return (np.sin(h1 + r * dt) - np.sin(h1)) / r, -(np.cos(h1 + r * dt) - np.cos(h1)) / r
 
 
+def _without_beacons(block, ids) -> tuple:
+    """A "beacons" column block without the rows of the transponders `ids`."""
+    stream, names, cols = block
+    keep = [r for r, b in enumerate(cols[names.index("beacon")]) if b not in ids]
+    if len(keep) == len(cols[0]):
+        return block
+    return stream, names, [[c[r] for r in keep] for c in cols]
+
+
 class Agent:
     def __init__(self, name: str, helm, driver, clock, *, nav: OnboardConfig | None = None,
                  config: AgentConfig | None = None, origin=None, staging=None) -> None:
@@ -237,6 +246,10 @@ class Agent:
         self.filter.process(SensorReading("ship", row))
 
     def _read(self) -> None:
+        take = getattr(self.driver, "take", None)
+        if take is not None:     # a driver that hands over columns (the simulator's)
+            self._read_columns(take())
+            return
         filt = self.filter
         own = self._own_tps
         imu = filt.integrate_imu
@@ -257,6 +270,43 @@ class Agent:
                 self._depth_m = reading.row["depth_m"]
             elif stream == "attitude":
                 self._pitch = math.radians(reading.row["pitch_deg"])
+
+    def _read_columns(self, blocks: list) -> None:
+        """`_read` from column blocks [(stream, column names, columns)]: the filter takes them
+        whole (`OnboardFilter.process_columns`, no reading built per row); what the agent keeps
+        for itself is taken from the same arrival order."""
+        streams = [b[0] for b in blocks]
+        own = self._own_tps
+        if own and "beacons" in streams:      # placed by this agent from its ship fit instead
+            blocks = [_without_beacons(b, own) if b[0] == "beacons" else b for b in blocks]
+        arrival = arrival_order(blocks)
+        self.filter.process_columns(blocks, arrival)
+        order, owner, first = arrival
+        if "ship" in streams:        # the ship's fit, report after report as they arrived
+            for k in order:
+                b = owner[k]
+                if streams[b] == "ship":
+                    _, names, cols = blocks[b]
+                    row = dict(zip(names, [c[k - first[b]] for c in cols]))
+                    self.ship.add(float(row["t"]), float(row["north_m"]), float(row["east_m"]),
+                                  float(row["heading_deg"]))
+        # the controllers' latest yaw rate, depth and pitch: the last of each to arrive
+        want = {"imu", "depth", "attitude"}.intersection(streams)
+        for k in reversed(order):
+            if not want:
+                break
+            b = owner[k]
+            stream = streams[b]
+            if stream in want:
+                want.discard(stream)
+                _, names, cols = blocks[b]
+                r = k - first[b]
+                if stream == "imu":
+                    self._yaw_rate = cols[names.index("wz")][r]
+                elif stream == "depth":
+                    self._depth_m = cols[names.index("depth_m")][r]
+                else:
+                    self._pitch = math.radians(cols[names.index("pitch_deg")][r])
 
     # -- the loop ---------------------------------------------------------------------------
     def step(self) -> Actuators:

@@ -21,6 +21,7 @@ from __future__ import annotations
 import json
 
 from fleetplan.bus import messages
+from fleetplan.vehicle_io import arrival_order
 
 try:        # the same JSON, ~8x faster to write and ~4x to read: a tick's readings are mostly floats
     import msgspec
@@ -105,6 +106,28 @@ def decode_step(payload: bytes, name: str) -> tuple[int, dict | None]:
     except (TypeError, *_DecodeError):
         raise messages.BadMessage(f"{SCHEMA}: no readable step for '{name}' at {span!r}") from None
     return tick, messages.validate(step, expect="fleetplan.step/1")
+
+
+def rows_of(taken) -> list[list]:
+    """sim_stub's World._take columns ([stream, column names, columns] per stream) as a step's
+    `readings`: [stream, row] pairs in order of arrival (by `t_received`, else `t`; a stable
+    sort, rows of one time in the order of their streams), exactly the order in which
+    sim_stub.world.readings_from hands them to the in-process run's agents, without making
+    the SensorReadings this process would only take apart again."""
+    out: list[list] = []
+    for stream, names, cols in taken:
+        names = tuple(names)
+        out += [[stream, dict(zip(names, vals))] for vals in zip(*cols)]
+    if len(out) < 2:
+        return out
+    return [out[k] for k in arrival_order(taken)[0]]
+
+
+def encode_act(act: dict) -> bytes:
+    """An agent's `fleetplan.act/1` as JSON (msgspec's, json's where a value is not finite:
+    a dying agent's final account may carry NaN, which json writes and `decode_act` reads)."""
+    out = _encode(act) if msgspec is not None else b"null"
+    return out if b"null" not in out else json.dumps(act, separators=(",", ":")).encode()
 
 
 def decode_act(payload: bytes) -> dict:

@@ -43,7 +43,7 @@ from fleetplan.geodesy import Origin, geodetic_to_ned
 from fleetplan.nav.gating import Gate, consistent, range_gate, two_sided_gate
 from fleetplan.nav.ranging import (DEFAULT_SOUND_SPEED_MPS, predict_round_trip,
                                    reply_time_offset_s, trilaterate)
-from fleetplan.vehicle_io import SensorReading
+from fleetplan.vehicle_io import SensorReading, arrival_order
 
 N, E, PSI, RHO, K, CN, CE, B, KAPPA = range(9)
 NX = 9
@@ -190,9 +190,9 @@ def initial_state(t: float, heading_rad: float, cfg: OnboardConfig, *, north_m: 
 
 
 def ground_velocity(state: NavState, u: Controls) -> tuple[float, float]:
-    x = state.x
-    v = x[K] * u.speed_mps * u.cos_pitch
-    return v * math.cos(x[PSI]) + x[CN], v * math.sin(x[PSI]) + x[CE]
+    _, _, psi, _, k, cn, ce, _, _ = state.x.tolist()
+    v = k * u.speed_mps * u.cos_pitch
+    return v * math.cos(psi) + cn, v * math.sin(psi) + ce
 
 
 def _q_density(cfg: OnboardConfig, has_gyro: bool) -> np.ndarray:
@@ -207,17 +207,18 @@ def predict(state: NavState, dt: float, u: Controls, cfg: OnboardConfig) -> NavS
     """Propagate by dt (eq. 5–6 with the model of eq. 14–19 extended; see the module docstring)."""
     if dt <= 0.0:
         return state
-    x = state.x
-    _, _, psi, rho, k, cn, ce, _, _ = x.tolist()
+    # the state as floats: the same double arithmetic as on the array's elements, without
+    # numpy's cost per element
+    n, e, psi, rho, k, cn, ce, b, kappa = state.x.tolist()
     dpsi = u.dpsi_gyro_rad + rho * dt
     psim = psi + 0.5 * dpsi
     c, s = math.cos(psim), math.sin(psim)
     uc = u.speed_mps * u.cos_pitch
     v = k * uc
-    xn = x.copy()
-    xn[N] += dt * (v * c + cn)                     # eq. 14 (+ current)
-    xn[E] += dt * (v * s + ce)                     # eq. 15 (+ current)
-    xn[PSI] = wrap(psi + dpsi)                     # eq. 17, driven by the gyro when there is one
+    xn = np.array((n + dt * (v * c + cn),            # eq. 14 (+ current)
+                   e + dt * (v * s + ce),            # eq. 15 (+ current)
+                   wrap(psi + dpsi),                 # eq. 17, driven by the gyro when there is one
+                   rho, k, cn, ce, b, kappa))
     F = _I.copy()                                  # eq. 7: identity but for these entries
     hdt = 0.5 * dt * dt
     F[N, PSI] = -dt * v * s
@@ -231,12 +232,12 @@ def predict(state: NavState, dt: float, u: Controls, cfg: OnboardConfig) -> NavS
     F[PSI, RHO] = dt
     # eq. 5 with L Q L' (eq. 8): white noise on each state, plus the speed reading's noise
     # along track (position is driven by it)
-    Pn = F @ state.P @ F.T + (cfg._q_gyro if u.has_gyro else cfg._q_free) * dt
+    Pn = F @ state.P @ F.T
+    Pn += (cfg._q_gyro if u.has_gyro else cfg._q_free) * dt
     q_speed = (k * cfg.speed_sigma_mps) ** 2 * cfg.speed_sample_s * dt
-    Pn[N, N] += q_speed * c * c
-    Pn[E, E] += q_speed * s * s
-    Pn[N, E] += q_speed * c * s
-    Pn[E, N] = Pn[N, E]
+    Pn[N, N] = Pn.item(N, N) + q_speed * c * c
+    Pn[E, E] = Pn.item(E, E) + q_speed * s * s
+    Pn[N, E] = Pn[E, N] = Pn.item(N, E) + q_speed * c * s
     return NavState(state.t + dt, xn, Pn)
 
 
@@ -249,8 +250,11 @@ def _scalar_update(state: NavState, h: np.ndarray | None, innovation: float, r: 
     if s is None:
         s = float(h @ ph) + r
     x = state.x + ph * (innovation / s)                     # eq. 9–10
-    x[PSI] = wrap(float(x[PSI]))
-    Pn = P - np.multiply.outer(ph, ph) * (1.0 / s)          # eq. 11 as P - K S K': symmetric
+    x[PSI] = wrap(x.item(PSI))
+    # eq. 11 as P - K S K' (symmetric), in one buffer: the outer product, scaled, subtracted
+    Pn = ph[:, None] * ph
+    Pn *= 1.0 / s
+    np.subtract(P, Pn, out=Pn)
     return NavState(state.t, x, Pn)
 
 
@@ -275,17 +279,16 @@ def update_range(state: NavState, range_m: float, beacon_ned: tuple[float, float
                               kappa=float(x[KAPPA]), sound_speed_mps=cfg.sound_speed_mps,
                               turnaround_s=cfg.turnaround_s, stamp=cfg.range_stamp,
                               travel_s=travel_s)
-    h = np.zeros(NX)
-    h[N], h[E], h[KAPPA] = pred.d_north, pred.d_east, pred.d_kappa
+    h = np.array((pred.d_north, pred.d_east, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, pred.d_kappa))
     ph = state.P @ h
     r = (cfg.range_sigma_m + cfg.range_sigma_frac * range_m) ** 2 + beacon_sigma_m * beacon_sigma_m
     y = range_m - pred.range_m
-    gate = range_gate(y, float(h @ ph), r, long_sigma=cfg.range_long_sigma,
+    hph = float(h @ ph)
+    gate = range_gate(y, hph, r, long_sigma=cfg.range_long_sigma,
                       short_sigma=cfg.range_short_sigma,
                       cap_state_std_m=cfg.range_cap_std_m if capped else math.inf)
     if not gate.accepted or test_only:
         return state, gate
-    hph = float(h @ ph)
     if y < 0.0 and y * y > cfg.range_short_inflate_sigma ** 2 * (hph + r):
         if moving:
             return state, gate._replace(accepted=False, reason="short_moving")
@@ -302,7 +305,7 @@ def update_compass(state: NavState, heading_mag_rad: float, sigma_rad: float,
                    with_bias: bool = True) -> tuple[NavState, Gate]:
     """eq. 21's compass row, on true heading plus the compass's own error state."""
     x = state.x
-    y = wrap(heading_mag_rad - (x[PSI] - math.radians(cfg.declination_deg) + x[B]))
+    y = wrap(heading_mag_rad - (x.item(PSI) - math.radians(cfg.declination_deg) + x.item(B)))
     # h = e_psi + e_b: P h and h' P h are column and element sums (exact, as the products)
     P = state.P
     r = sigma_rad * sigma_rad
@@ -441,6 +444,23 @@ class _FieldReference:
         return abs(total_nT - self.ref_nT) if self.ref_nT is not None else 0.0
 
 
+# what `OnboardFilter.process_columns` reads in place: stream -> (kind, its columns)
+_ROW, _IMU, _COMPASS, _ATTITUDE, _DEPTH, _SPEED = "row", "imu", "compass", "attitude", "depth", "speed"
+_IN_PLACE = {"imu": (_IMU, "wy", "wz"), "compass": (_COMPASS, "heading_deg", None),
+             "attitude": (_ATTITUDE, "roll_deg", "pitch_deg"), "depth": (_DEPTH, "depth_m", None),
+             "speed": (_SPEED, "speed_mps", None)}
+
+
+def _column_plan(stream: str, names: tuple) -> tuple:
+    """(kind, where the t column and the first and second value columns are) for a block of
+    `stream` with columns `names`; kind _ROW: row by row through `process`."""
+    spec = _IN_PLACE.get(stream)
+    if spec is None or "t" not in names or any(c is not None and c not in names for c in spec[1:]):
+        return _ROW, 0, 0, 0      # `process` has the last word (and the KeyError)
+    kind, a, b = spec
+    return kind, names.index("t"), names.index(a), names.index(b) if b is not None else 0
+
+
 class OnboardFilter:
     """Event-driven EKF: feed `SensorReading`s in time order, read `estimate()` at any point.
 
@@ -458,6 +478,8 @@ class OnboardFilter:
         self._speed = 0.0
         self._pitch = 0.0
         self._roll = 0.0
+        # the attitude's trigonometry, once per attitude reading rather than per 20 Hz gyro one
+        self._sin_roll, self._cos_roll, self._cos_pitch, self._gyro_div = 0.0, 1.0, 1.0, 1.0
         self._depth = self.cfg.default_depth_m
         self._depth_known = False
         self._gyro_rate: float | None = None
@@ -472,6 +494,7 @@ class OnboardFilter:
         self._field = _FieldReference()
         self._field_anomaly = 0.0
         self._handlers: dict = {}
+        self._plans: dict = {}           # (stream, column names) -> how process_columns reads them
         if self.cfg.initial_north_m is not None and self.cfg.initial_east_m is not None:
             self._pending_start = (self.cfg.initial_north_m, self.cfg.initial_east_m)
         else:
@@ -479,7 +502,7 @@ class OnboardFilter:
 
     # -- inputs -----------------------------------------------------------------------------
     def controls(self) -> Controls:
-        return Controls(self._speed, math.cos(self._pitch), self._dpsi, self._gyro_rate is not None)
+        return Controls(self._speed, self._cos_pitch, self._dpsi, self._gyro_rate is not None)
 
     def _advance(self, t: float) -> None:
         st = self.state
@@ -514,6 +537,74 @@ class OnboardFilter:
             self._advance(t)
         handler(t, row)
 
+    def process_columns(self, blocks, arrival: tuple | None = None) -> None:
+        """`process` every row of `blocks` in order of arrival, without building a reading (a
+        SensorReading and its dict) per row: the same arithmetic in the same order as `process`
+        on each of `sim_stub.world.readings_from(blocks)`.
+
+        `blocks`: [(stream, column names, columns)], several streams over one stretch of time
+        as `sim_stub.world.World._take` hands them over; `arrival`: their `arrival_order`
+        (computed here when not given). The 20 Hz gyro and the 4 Hz compass, attitude, depth
+        and speed (nine readings in ten) are read from their columns in place; the rest
+        (ranges, transponders, the ship, GPS) go through `process` row by row.
+        """
+        order, owner, first = arrival if arrival is not None else arrival_order(blocks)
+        known = self._plans
+        plans = []
+        for stream, names, cols in blocks:
+            key = (stream, names if type(names) is tuple else tuple(names))   # lists from JSON
+            plan = known.get(key)
+            if plan is None:
+                plan = known[key] = _column_plan(stream, key[1])
+            kind, i, a, b = plan
+            plans.append((kind, cols[i], cols[a], cols[b]) if kind is not _ROW else plan)
+        window = self.cfg.ping_window_s
+        p, m = 0, len(order)
+        while p < m:
+            k = order[p]
+            p += 1
+            b = owner[k]
+            kind, tc, c1, c2 = plans[b]
+            r = k - first[b]
+            if kind is _ROW:
+                stream, names, cols = blocks[b]
+                self.process(SensorReading(stream, dict(zip(names, [c[r] for c in cols]))))
+                continue
+            if kind is _IMU:
+                # `_on_imu` over the gyro's rows that arrive one after another (four or five
+                # between the 4 Hz readings): nothing else moves the state meanwhile
+                end, stop = k + 1, first[b] + len(tc)
+                while p < m and end < stop and order[p] == end:
+                    end += 1
+                    p += 1
+                st = self.state
+                st_t = st.t if st is not None else 0.0
+                rate, gyro_t, dpsi = self._gyro_rate, self._gyro_t, self._dpsi
+                sr, cr, div = self._sin_roll, self._cos_roll, self._gyro_div
+                for j in range(r, r + end - k):
+                    t = float(tc[j])
+                    if rate is not None and st is not None:
+                        dpsi += rate * (t - max(gyro_t, st_t))
+                    gyro_t = t
+                    rate = (float(c1[j]) * sr + float(c2[j]) * cr) / div
+                self._gyro_rate, self._gyro_t, self._dpsi = rate, gyro_t, dpsi
+                continue
+            t = float(tc[r])
+            if self._ping and t - self._ping[0][0] > window:
+                self._flush_ping()
+            st = self.state
+            if st is not None and t > st.t:
+                self._advance(t)
+            if kind is _COMPASS:
+                self._compass(t, float(c1[r]))
+            elif kind is _ATTITUDE:
+                self._attitude(float(c1[r]), float(c2[r]))
+            elif kind is _DEPTH:
+                self._depth = float(c1[r])
+                self._depth_known = True
+            else:
+                self._speed = float(c1[r])
+
     def _on_speed(self, t, row):
         self._speed = float(row["speed_mps"])
 
@@ -522,17 +613,23 @@ class OnboardFilter:
         self._depth_known = True
 
     def _on_attitude(self, t, row):
-        self._roll = math.radians(float(row["roll_deg"]))
-        self._pitch = math.radians(float(row["pitch_deg"]))
+        self._attitude(float(row["roll_deg"]), float(row["pitch_deg"]))
+
+    def _attitude(self, roll_deg: float, pitch_deg: float) -> None:
+        self._roll = roll = math.radians(roll_deg)
+        self._pitch = math.radians(pitch_deg)
+        self._sin_roll, self._cos_roll = math.sin(roll), math.cos(roll)
+        self._cos_pitch = math.cos(self._pitch)
+        self._gyro_div = max(self._cos_pitch, 0.1)
 
     def _on_imu(self, t, row):
-        # integrate the previous rate up to now, then hold the new one (eq. 23, third row)
+        # integrate the previous rate up to now, then hold the new one (eq. 23, third row:
+        # the heading rate from the body rates, divided by cos(pitch))
         if self._gyro_rate is not None and self.state is not None:
             self._dpsi += self._gyro_rate * (t - max(self._gyro_t, self.state.t))
         self._gyro_t = t
-        cp = math.cos(self._pitch)
-        self._gyro_rate = ((float(row["wy"]) * math.sin(self._roll)
-                            + float(row["wz"]) * math.cos(self._roll)) / max(cp, 0.1))
+        self._gyro_rate = ((float(row["wy"]) * self._sin_roll + float(row["wz"]) * self._cos_roll)
+                           / self._gyro_div)
 
     # what `process` does with an "imu" reading, for a caller that has split the streams already
     # (the agent: no second dispatch for the most frequent reading)
@@ -558,18 +655,21 @@ class OnboardFilter:
                             float(row["east_m"]) + s * bx + c * by, bz, t)
 
     def _near_ship(self) -> bool:
-        st = self.state
         lim2 = self.cfg.ship_near_m ** 2
+        xn, xe = self.state.x.item(N), self.state.x.item(E)
         for track in self._beacons.values():
             if track.fixed or len(track.t) < 2:
                 continue
-            if (track.n[-1] - st.x[N]) ** 2 + (track.e[-1] - st.x[E]) ** 2 < lim2:
+            if (track.n[-1] - xn) ** 2 + (track.e[-1] - xe) ** 2 < lim2:
                 return True
         return False
 
     def _on_compass(self, t, row):
+        self._compass(t, float(row["heading_deg"]))
+
+    def _compass(self, t: float, heading_deg: float) -> None:
         cfg = self.cfg
-        meas = math.radians(float(row["heading_deg"]))
+        meas = math.radians(heading_deg)
         if self.state is None:
             start = self._pending_start
             self.state = initial_state(t, meas + math.radians(cfg.declination_deg), cfg,
