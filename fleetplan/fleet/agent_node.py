@@ -46,6 +46,7 @@ from fleetplan.vehicle_io import Actuators, SensorReading
 
 NAV_PERIOD_S = 1.0
 STATUS_PERIOD_S = 10.0
+CLOCK_WAIT_S = 10.0       # a dry-run agent waits this long for the simulator's clock before it goes alive
 DISPATCHER = "dispatcher"
 
 
@@ -179,6 +180,7 @@ class AgentNode:
         self.clock = SimClock(0.0)
         self.live_clock = clock          # live: None (the wall clock against the plan's epoch)
         self.sim_t = None
+        self.clock_heard = threading.Event()
         self.vehicle_params = None
         self.sound_speed = None
         self.retimed: list[dict] = []
@@ -222,6 +224,11 @@ class AgentNode:
         else:
             self._decl += [s.declare_subscriber(keys.vehicle(fleet, name, "cmd"), self._on_cmd_sample),
                            s.declare_subscriber(keys.fleet_cmd(fleet), self._on_cmd_sample)]
+        if sim:
+            # alive only once the simulator's clock is heard: a mission signed on the sim clock
+            # and checked against this agent's unset one read as stale, was refused and counted
+            # among the rejected messages (a start-up race, not an attack)
+            self.clock_heard.wait(CLOCK_WAIT_S)
         self.token = s.liveliness().declare_token(keys.alive(fleet, name))
 
     # -- time -----------------------------------------------------------------------------
@@ -245,6 +252,7 @@ class AgentNode:
         with self.lock:
             if self.agent is None or self.state in ("waiting", "ready"):
                 self.sim_t = float(msg["t"])
+        self.clock_heard.set()
 
     # -- the mission ----------------------------------------------------------------------
     def _on_mission(self, query) -> None:
@@ -624,7 +632,7 @@ class AgentNode:
         with self.lock:
             reply = self.step(msg)
         reply["tick"] = tick
-        data = dumps(reply)
+        data = lockstep.encode_act(reply)
         prof = self.prof
         prof["steps"] += 1
         prof["step_s"] += time.perf_counter() - a

@@ -112,6 +112,7 @@ class Dispatcher:
                  retime_threshold_s: float = 4.0, retime_guard_s: float = 15.0, log=None, clock=None) -> None:
         keys.check_name("fleet", fleet)
         self.plan = self.plan0 = plan
+        self._run_in_cache: tuple = (None, {})     # (the plan, {pass: its run-in start})
         self.fleet, self.key, self.sim = fleet, key, sim
         self.clock = clock                # live: None (the wall clock against the plan's epoch)
         self.names = [v.name for v in plan.vehicles]
@@ -429,6 +430,17 @@ class Dispatcher:
             self._watch_silence(t)
         self._status_line(t)
 
+    def _run_in_start(self, pass_index: int) -> float:
+        """`run_in_start` of the plan as it stands, kept until the plan is re-timed (asked
+        every second for each pass to come: it scans every waypoint of the fleet)."""
+        plan, cache = self._run_in_cache
+        if plan is not self.plan:
+            cache = {}
+            self._run_in_cache = (self.plan, cache)
+        if pass_index not in cache:
+            cache[pass_index] = run_in_start(self.plan, pass_index)
+        return cache[pass_index]
+
     def _maybe_retime(self, t: float) -> None:
         recent = [x for tt, x in self.lateness if tt >= t - 10.0]
         if len(recent) < 5:
@@ -438,7 +450,7 @@ class Dispatcher:
         for p in sorted(self.plan.passes, key=lambda p: p.t_gate):
             if p.t_gate <= t:
                 continue
-            if t >= run_in_start(self.plan, p.index) - self.retime_guard_s:
+            if t >= self._run_in_start(p.index) - self.retime_guard_s:
                 continue              # committed to this pass: the next one is re-timed instead
             shift = p.t_gate - gates0[p.index]
             if abs(late - shift) <= self.retime_threshold_s:
