@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from fleetplan.agent.agent import Agent, AgentConfig
-from fleetplan.agent.mission import LegStaging, MissionOptions, loiter_deadlines, mission_helm
+from fleetplan.agent.from_plan import make_agent, mission_staging
+from fleetplan.agent.mission import MissionOptions, mission_helm
 from fleetplan.clock import SimClock
 from fleetplan.geomag import declination_deg
 from fleetplan.nav.onboard import OnboardConfig
@@ -52,24 +53,10 @@ class DryRunResult:
     profile: dict = field(default_factory=dict)
 
 
-def nav_config(plan: Plan, world, vehicle: VehiclePlan) -> OnboardConfig:
-    """What the vehicle itself knows: its launch point, the site's declination (from the
-    geomagnetic model, not from the simulator) and its modem's sound speed.
-
-    The ship's transponders reach the filter as `beacons` readings (sim_stub's link delivers
-    their positions from each ship report), so the filter is not also given their ship-frame
-    offsets: fed both, each report would enter twice at one time stamp, and the filter's
-    transponder track holds a duplicated time as a standstill instead of extrapolating it.
-    A vehicle whose link carries only the ship's pose sets `ship_transponders` instead."""
-    w0 = vehicle.waypoints[0]
-    return OnboardConfig(declination_deg=declination_deg(plan.origin.lat, plan.origin.lon, plan.epoch),
-                         sound_speed_mps=float(world.c_assumed), initial_north_m=w0.north,
-                         initial_east_m=w0.east)
-
-
-def ship_transponders(plan: Plan) -> tuple[tuple[str, float, float, float], ...]:
-    return tuple((str(tp["id"]), float(tp["x"]), float(tp["y"]), float(tp.get("z", 2.0)))
-                 for tp in plan.ship.get("transponders", ()))
+def site_declination_deg(plan: Plan) -> float:
+    """The site's declination as a vehicle would be told it: from the geomagnetic model at the
+    plan's origin and epoch (not from the simulator's Earth field)."""
+    return float(declination_deg(plan.origin.lat, plan.origin.lon, plan.epoch))
 
 
 def range_beacons(plan: Plan) -> list[dict]:
@@ -110,13 +97,13 @@ def dry_run(plan: Plan, *, seed: int = 0, sim_config: dict | str | Path | None =
     drivers = world.drivers()
     base = agent_config or AgentConfig.for_vehicle(world.vehicle_params)
     agents, missions = {}, {}
+    declination = site_declination_deg(plan)
     for vp in plan.vehicles:
         helm, text = mission_helm(plan, vp.name, mission or MissionOptions())
-        acfg = replace(base, deploy_time_s=vp.waypoints[0].t if vp.waypoints else world.t,
-                       ship_transponders=ship_transponders(plan))
-        agents[vp.name] = Agent(vp.name, helm, drivers[vp.name], clock, nav=nav_config(plan, world, vp),
-                                config=acfg, origin=plan.origin,
-                                staging=LegStaging(helm, deadlines=loiter_deadlines(plan, vp.name)))
+        agents[vp.name] = make_agent(plan, vp.name, helm, drivers[vp.name], clock, base=base,
+                                     sound_speed_mps=world.c_assumed, declination_deg=declination,
+                                     deploy_time_s=vp.waypoints[0].t if vp.waypoints else world.t,
+                                     staging=mission_staging(plan, vp.name, helm))
         missions[vp.name] = text
     t_last = max((vp.waypoints[-1].t for vp in plan.vehicles if vp.waypoints), default=world.t)
     t_stop = t_last + END_MARGIN_S if t_stop is None else t_stop

@@ -3,7 +3,6 @@ MAVLink (fleetplan.mavlink.world_vehicle), met by our ground side over UDP on 12
 
 import math
 import time
-from dataclasses import replace
 
 import pytest
 
@@ -24,22 +23,23 @@ def plan(tmp_path_factory):
 
 @pytest.fixture
 def world_vehicle(plan):
-    from fleetplan.agent.agent import Agent, AgentConfig
+    from fleetplan.agent.agent import AgentConfig
+    from fleetplan.agent.from_plan import make_agent
     from fleetplan.clock import SimClock
-    from fleetplan.dryrun import nav_config, sim_config_for
+    from fleetplan.dryrun import sim_config_for, site_declination_deg
     from fleetplan.mavlink.world_vehicle import WorldMavlinkVehicle
     from sim_stub.world import World
 
     world = World.from_plan(plan, sim_config_for(plan), 0)
     clock = SimClock(world.t)
     drivers = world.drivers()
-    cfg = replace(AgentConfig.for_vehicle(world.vehicle_params), deploy_time_s=None)
-    vp = plan.vehicle("auv2")
+    base = AgentConfig.for_vehicle(world.vehicle_params)
     port = free_udp_port()
     wv = WorldMavlinkVehicle(plan, "auv2", f"udpin:127.0.0.1:{port}", clock=clock,
-                             agent=lambda helm: Agent("auv2", helm, drivers["auv2"], clock,
-                                                      nav=nav_config(plan, world, vp), config=cfg,
-                                                      origin=plan.origin)).start()
+                             agent=lambda helm: make_agent(plan, "auv2", helm, drivers["auv2"], clock, base=base,
+                                                           sound_speed_mps=world.c_assumed,
+                                                           declination_deg=site_declination_deg(plan),
+                                                           deploy_time_s=None)).start()
     link = Link.open(f"udpout:127.0.0.1:{port}")
     try:
         yield world, clock, wv, link

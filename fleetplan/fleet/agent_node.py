@@ -30,7 +30,6 @@ import threading
 import time
 from dataclasses import replace
 from pathlib import Path
-from types import SimpleNamespace
 
 import zenoh
 
@@ -93,19 +92,6 @@ def cut_plan(plan, name: str, t: float):
     return replace(plan, vehicles=vehicles)
 
 
-def staging_for(plan, name: str, helm):
-    """The helm's leg staging as the in-process dry run sets it up (with the loiters' hand-over
-    deadlines where the mission module has them)."""
-    from fleetplan.agent import mission as m
-
-    if hasattr(m, "loiter_deadlines"):
-        try:
-            return m.LegStaging(helm, deadlines=m.loiter_deadlines(plan, name))
-        except TypeError:
-            pass
-    return m.LegStaging(helm)
-
-
 def mission_declination_deg(msg: dict, plan) -> float:
     """The site's declination as the (signed) mission states it; the geomagnetic model only
     for a mission without it (IGRF through ppigrf pulls in pandas: ~0.4 s of a vehicle's CPU)."""
@@ -116,22 +102,6 @@ def mission_declination_deg(msg: dict, plan) -> float:
         raise messages.BadMessage("fleetplan.mission/1: 'declination_deg' must be degrees in [-180, 180]")
     from fleetplan.geomag import declination_deg
     return float(declination_deg(plan.origin.lat, plan.origin.lon, plan.epoch))
-
-
-def nav_config_for(plan, vehicle, sound_speed_mps: float, declination: float):
-    """The onboard filter's configuration as `fleetplan.dryrun.nav_config` gives it, with the
-    declination supplied (the dry-run module imports the geomagnetic model and its pandas)."""
-    from fleetplan.nav.onboard import OnboardConfig
-
-    w0 = vehicle.waypoints[0]
-    return OnboardConfig(declination_deg=declination, sound_speed_mps=float(sound_speed_mps),
-                         initial_north_m=w0.north, initial_east_m=w0.east)
-
-
-def ship_transponders_of(plan) -> tuple[tuple[str, float, float, float], ...]:
-    """As `fleetplan.dryrun.ship_transponders` (kept in step: the in-process dry run uses that)."""
-    return tuple((str(tp["id"]), float(tp["x"]), float(tp["y"]), float(tp.get("z", 2.0)))
-                 for tp in plan.ship.get("transponders", ()))
 
 
 def preload() -> None:
@@ -293,7 +263,8 @@ class AgentNode:
             self._publish_status(force=True)
 
     def _load(self, msg: dict) -> None:
-        from fleetplan.agent.agent import Agent, AgentConfig
+        from fleetplan.agent.agent import AgentConfig
+        from fleetplan.agent.from_plan import make_agent, mission_staging
 
         if "plan" not in msg or not isinstance(msg["plan"], dict):
             raise messages.BadMessage("fleetplan.mission/1: 'plan' (the plan flown) is needed")
@@ -305,22 +276,15 @@ class AgentNode:
         helm = helm_from_text(plan, self.name, msg["bhv"])
         if self.sim:
             self._fetch_sim_config()
-            world = SimpleNamespace(c_assumed=self.sound_speed)
-            params = self.vehicle_params
+            sound_speed, params = self.sound_speed, self.vehicle_params
         else:
-            world = SimpleNamespace(c_assumed=float(msg.get("sound_speed_mps", 1500.0)))
+            sound_speed = float(msg.get("sound_speed_mps", 1500.0))
             params = msg.get("vehicle_params") or {}
-        base = AgentConfig.for_vehicle(params)
-        vp = plan.vehicle(self.name)
         # launch waits for the dispatcher's DEPLOY (a synchronised start), then keeps the plan's time
-        acfg = replace(base, deploy_time_s=math.inf)
-        try:      # as the in-process dry run configures it (the ship's transponders, for ranging)
-            acfg = replace(acfg, ship_transponders=ship_transponders_of(plan))
-        except TypeError:
-            pass
-        self.agent = Agent(self.name, helm, QueueDriver(self.name), self.clock,
-                           nav=nav_config_for(plan, vp, world.c_assumed, declination),
-                           config=acfg, origin=plan.origin, staging=staging_for(plan, self.name, helm))
+        self.agent = make_agent(plan, self.name, helm, QueueDriver(self.name), self.clock,
+                                base=AgentConfig.for_vehicle(params), sound_speed_mps=sound_speed,
+                                declination_deg=declination, deploy_time_s=math.inf,
+                                staging=mission_staging(plan, self.name, helm))
         # the whole plan (for re-timing aboard) comes next, checked against this digest; a
         # mission delivered again for the same plan keeps the copy already fetched
         sha = str(msg.get("plan_sha256", ""))
@@ -581,6 +545,7 @@ class AgentNode:
     def _maybe_swap(self) -> None:
         """Take the re-timed plan into the helm, unless a lane is being run (the re-timing
         leaves every lane before pass k as it was; the new legs start after it)."""
+        from fleetplan.agent.from_plan import mission_staging
         from fleetplan.agent.mission import mission_bhv
 
         if self.pending_swap is None or self.agent is None:
@@ -605,7 +570,7 @@ class AgentNode:
         helm.post("LEG", 1.0)
         helm.post("DEPLOY", "true" if self.state == "deployed" else "false")
         ag.helm = helm
-        ag.staging = staging_for(flown, self.name, helm)
+        ag.staging = mission_staging(flown, self.name, helm)
         ag._ship_posted_t = None
         self.mission_plan, self._legs = flown, None
         self.mission_text = text

@@ -41,7 +41,6 @@ import json
 import math
 import threading
 import time
-from dataclasses import replace
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -180,23 +179,23 @@ class SimNode:
                        for n in self.mav_devices]
 
     def _open_mavlink(self) -> None:
-        from fleetplan.agent.agent import Agent, AgentConfig
+        from fleetplan.agent.agent import AgentConfig
+        from fleetplan.agent.from_plan import make_agent
         from fleetplan.clock import SimClock
-        from fleetplan.dryrun import nav_config, ship_transponders
+        from fleetplan.dryrun import site_declination_deg
         from fleetplan.mavlink.world_vehicle import WorldMavlinkVehicle
 
         plan, world = self.plan, self.world
         self.clock = SimClock(world.t)
-        # deployed (helm and controllers running) from the start: the autopilot's guidance holds
-        # the vehicle stopped until it is armed and started in AUTO over MAVLink
-        acfg = replace(AgentConfig.for_vehicle(world.vehicle_params), deploy_time_s=None,
-                       ship_transponders=ship_transponders(plan))
+        base = AgentConfig.for_vehicle(world.vehicle_params)
+        declination = site_declination_deg(plan)
         for k, (n, device) in enumerate(sorted(self.mav_devices.items())):
-            vp = plan.vehicle(n)
-
-            def agent(helm, n=n, vp=vp):
-                return Agent(n, helm, self.drivers[n], self.clock, nav=nav_config(plan, world, vp), config=acfg,
-                             origin=plan.origin)
+            # deployed (helm and controllers running) from the start: the autopilot's guidance
+            # holds the vehicle stopped until it is armed and started in AUTO over MAVLink
+            def agent(helm, n=n):
+                return make_agent(plan, n, helm, self.drivers[n], self.clock, base=base,
+                                  sound_speed_mps=world.c_assumed, declination_deg=declination,
+                                  deploy_time_s=None)
             try:
                 self.mav[n] = WorldMavlinkVehicle(plan, n, device, agent=agent, clock=self.clock, system=1 + k,
                                                   log=self.log).start()

@@ -13,18 +13,16 @@ itself (upload, telemetry, commands) is not in this loop: the live processes exe
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 from fleetplan.plan import Plan
 
 
 def mixed_dry_run(plan: Plan, mavlink, *, seed: int = 0, keep_schedule: bool = True, sim_config=None,
                   t_stop: float | None = None, progress=None):
-    from fleetplan.agent.agent import Agent, AgentConfig
-    from fleetplan.agent.mission import LegStaging, MissionOptions, loiter_deadlines, mission_helm
+    from fleetplan.agent.agent import AgentConfig
+    from fleetplan.agent.from_plan import make_agent, mission_staging
+    from fleetplan.agent.mission import MissionOptions, mission_helm
     from fleetplan.clock import SimClock
-    from fleetplan.dryrun import (END_MARGIN_S, DryRunResult, _fly, _tick, nav_config, ship_transponders,
-                                  sim_config_for)
+    from fleetplan.dryrun import END_MARGIN_S, DryRunResult, _fly, _tick, sim_config_for, site_declination_deg
     from fleetplan.mavlink.autopilot import AutopilotGuidance
     from sim_stub.world import World
 
@@ -38,19 +36,20 @@ def mixed_dry_run(plan: Plan, mavlink, *, seed: int = 0, keep_schedule: bool = T
     drivers = world.drivers()
     base = AgentConfig.for_vehicle(world.vehicle_params)
     agents, missions = {}, {}
+    declination = site_declination_deg(plan)
     for vp in plan.vehicles:
-        acfg = replace(base, deploy_time_s=vp.waypoints[0].t if vp.waypoints else world.t,
-                       ship_transponders=ship_transponders(plan))
         if vp.name in mavlink:
             helm, staging = AutopilotGuidance(plan, vp.name, keep_schedule=keep_schedule), None
             missions[vp.name] = (f"// {vp.name} is a MAVLink vehicle: no behaviours; its mission is "
                                  f"mission.waypoints ({len(helm.items)} items, QGC WPL 110)\n")
         else:
             helm, text = mission_helm(plan, vp.name, MissionOptions())
-            staging = LegStaging(helm, deadlines=loiter_deadlines(plan, vp.name))
+            staging = mission_staging(plan, vp.name, helm)
             missions[vp.name] = text
-        agents[vp.name] = Agent(vp.name, helm, drivers[vp.name], clock, nav=nav_config(plan, world, vp),
-                                config=acfg, origin=plan.origin, staging=staging)
+        agents[vp.name] = make_agent(plan, vp.name, helm, drivers[vp.name], clock, base=base,
+                                     sound_speed_mps=world.c_assumed, declination_deg=declination,
+                                     deploy_time_s=vp.waypoints[0].t if vp.waypoints else world.t,
+                                     staging=staging)
     t_last = max((vp.waypoints[-1].t for vp in plan.vehicles if vp.waypoints), default=world.t)
     result = DryRunResult(plan, world, agents, missions, seed=seed, t_start=world.t)
     _fly(result, clock, _tick(world, base), t_last + END_MARGIN_S if t_stop is None else t_stop, progress)
