@@ -83,6 +83,29 @@ def test_malformed_plan_exits_2_naming_the_file_and_writes_nothing(run_cli, tmp_
     assert not (tmp_path / "run").exists()
 
 
+def test_workers_2_writes_the_same_vehicle_logs_as_one_process(flown, run_cli):
+    root, _ = flown
+    proc = run_cli("dryrun", root / "plan", "--out", root / "run2", "--seed", "4", "--workers", "2",
+                   "--no-picture", timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    one, two = sorted((root / "run" / "vehicles").glob("*/nav.csv")), sorted((root / "run2" / "vehicles").glob("*/nav.csv"))
+    assert [p.parent.name for p in one] == [p.parent.name for p in two] and one
+    for a, b in zip(one, two):
+        assert a.read_bytes() == b.read_bytes(), a.parent.name
+    summary = json.loads((root / "run2" / "summary.json").read_text())
+    assert summary["profile_s"]["agent_workers"] == 2
+
+
+def test_workers_other_than_1_or_2_exits_2_naming_the_option_and_writes_nothing(run_cli, tmp_path):
+    (tmp_path / "plan").mkdir()
+    write_plan(tmp_path / "plan" / "plan.json", short_plan())
+    proc = run_cli("dryrun", tmp_path / "plan", "--out", tmp_path / "run", "--workers", "3", timeout=60)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--workers" in lines[0]
+    assert not (tmp_path / "run").exists()
+
+
 def test_the_paper_course_flies_from_its_mission_directory(run_cli, tmp_path):
     from pathlib import Path
     bayview = Path(__file__).resolve().parents[1] / "missions" / "bayview"

@@ -34,6 +34,10 @@ def register(subparsers) -> None:
                    help="acoustic ranging interval (default: the config's; a course: its first interval)")
     p.add_argument("--laps", type=int, default=3, help="laps of a navigation course")
     p.add_argument("--no-picture", dest="picture", action="store_false", help="skip run.png")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="processes to step the agents in (1 or 2; the same results either way); "
+                        "default: $FLEETPLAN_AGENT_WORKERS, else 1 (a second process pays only with "
+                        "a core to spare: BENCHMARKS.md)")
     # the fleet over Zenoh (fleetplan.fleet): separate processes on loopback, in lockstep
     p.add_argument("--transport", choices=("inproc", "zenoh"), default="inproc",
                    help="zenoh: simulator, one agent process per vehicle and the dispatcher over Zenoh")
@@ -77,6 +81,8 @@ def run(args) -> int:
                         "in-process emulation without links)", key="--mavlink")
     if args.laps < 1:
         raise UserError("must be at least 1", key="--laps")
+    if args.workers is not None and args.workers not in (1, 2):
+        raise UserError(f"must be 1 or 2, not {args.workers}", key="--workers")
     course_file = plan_dir / "course.toml" if plan_dir.is_dir() else None
     plan_file = plan_dir / "plan.json" if plan_dir.is_dir() else plan_dir
     progress = Progress("dry run", 1.0, stream=sys.stderr)
@@ -107,7 +113,8 @@ def run(args) -> int:
         t0 = min(v.waypoints[0].t for v in plan.vehicles if v.waypoints)
         t1 = max(v.waypoints[-1].t for v in plan.vehicles if v.waypoints)
         progress.total = max(t1 - t0, 1.0)
-        result = dry_run(plan, seed=args.seed, sim_config=cfg, vehicle=args.vehicle, progress=progress)
+        result = dry_run(plan, seed=args.seed, sim_config=cfg, vehicle=args.vehicle, progress=progress,
+                         workers=args.workers)
     progress.close()
     with staged_output(args.out) as stage:
         summary = write_run(result, stage, picture=args.picture)
