@@ -85,12 +85,17 @@ def test_replayed_dispatcher_command_is_rejected(fleet):
     assert all("replayed" in " ".join(a.tally.reasons) for a in agents)
 
 
-def test_lost_agent_is_detected_by_liveliness_within_5_s(fleet):
-    _, plan, agents, d = fleet
+def _deploy(d):
+    """The dispatcher's synchronised start: every agent alive, every mission acknowledged, DEPLOY."""
     d.wait_alive(5.0)
     d.deliver(timeout_s=10.0)
     d.command("DEPLOY")
     d.deployed = True
+
+
+def test_lost_agent_is_detected_by_liveliness_within_5_s(fleet):
+    _, plan, agents, d = fleet
+    _deploy(d)
     victim = agents[1]
     t0 = time.monotonic()
     victim.close()
@@ -107,10 +112,7 @@ def _behaviours(agent_node):
 
 def _deployed(fleet):
     _, plan, agents, d = fleet
-    d.wait_alive(5.0)
-    d.deliver(timeout_s=10.0)
-    d.command("DEPLOY")
-    d.deployed = True
+    _deploy(d)
     assert wait_until(lambda: all(a.state == "deployed" for a in agents))
     assert all(a.fetch_plan() for a in agents)
     return plan, agents, d

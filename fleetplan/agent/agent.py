@@ -242,8 +242,11 @@ class Agent:
             self.filter.process(reading)
 
     def _on_ship(self, row: dict) -> None:
-        self.ship.add(float(row["t"]), float(row["north_m"]), float(row["east_m"]), float(row["heading_deg"]))
+        self._fit_ship(row)
         self.filter.process(SensorReading("ship", row))
+
+    def _fit_ship(self, row: dict) -> None:
+        self.ship.add(float(row["t"]), float(row["north_m"]), float(row["east_m"]), float(row["heading_deg"]))
 
     def _read(self) -> None:
         take = getattr(self.driver, "take", None)
@@ -287,9 +290,7 @@ class Agent:
                 b = owner[k]
                 if streams[b] == "ship":
                     _, names, cols = blocks[b]
-                    row = dict(zip(names, [c[k - first[b]] for c in cols]))
-                    self.ship.add(float(row["t"]), float(row["north_m"]), float(row["east_m"]),
-                                  float(row["heading_deg"]))
+                    self._fit_ship(dict(zip(names, [c[k - first[b]] for c in cols])))
         # the controllers' latest yaw rate, depth and pitch: the last of each to arrive
         want = {"imu", "depth", "attitude"}.intersection(streams)
         for k in reversed(order):

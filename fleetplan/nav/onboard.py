@@ -531,11 +531,16 @@ class OnboardFilter:
                 self.stats["ignored_" + stream] += 1
                 return
             self._handlers[stream] = handler
+        self._catch_up(t)
+        handler(t, row)
+
+    def _catch_up(self, t: float) -> None:
+        """Before a reading at t: the ping group whose window t closes is used, and the state is
+        predicted to t."""
         if self._ping and t - self._ping[0][0] > self.cfg.ping_window_s:
             self._flush_ping()
         if self.state is not None and t > self.state.t:
             self._advance(t)
-        handler(t, row)
 
     def process_columns(self, blocks, arrival: tuple | None = None) -> None:
         """`process` every row of `blocks` in order of arrival, without building a reading (a
@@ -558,7 +563,6 @@ class OnboardFilter:
                 plan = known[key] = _column_plan(stream, key[1])
             kind, i, a, b = plan
             plans.append((kind, cols[i], cols[a], cols[b]) if kind is not _ROW else plan)
-        window = self.cfg.ping_window_s
         p, m = 0, len(order)
         while p < m:
             k = order[p]
@@ -577,24 +581,10 @@ class OnboardFilter:
                 while p < m and end < stop and order[p] == end:
                     end += 1
                     p += 1
-                st = self.state
-                st_t = st.t if st is not None else 0.0
-                rate, gyro_t, dpsi = self._gyro_rate, self._gyro_t, self._dpsi
-                sr, cr, div = self._sin_roll, self._cos_roll, self._gyro_div
-                for j in range(r, r + end - k):
-                    t = float(tc[j])
-                    if rate is not None and st is not None:
-                        dpsi += rate * (t - max(gyro_t, st_t))
-                    gyro_t = t
-                    rate = (float(c1[j]) * sr + float(c2[j]) * cr) / div
-                self._gyro_rate, self._gyro_t, self._dpsi = rate, gyro_t, dpsi
+                self._gyro_rows(tc, c1, c2, r, r + end - k)
                 continue
             t = float(tc[r])
-            if self._ping and t - self._ping[0][0] > window:
-                self._flush_ping()
-            st = self.state
-            if st is not None and t > st.t:
-                self._advance(t)
+            self._catch_up(t)
             if kind is _COMPASS:
                 self._compass(t, float(c1[r]))
             elif kind is _ATTITUDE:
@@ -623,13 +613,23 @@ class OnboardFilter:
         self._gyro_div = max(self._cos_pitch, 0.1)
 
     def _on_imu(self, t, row):
-        # integrate the previous rate up to now, then hold the new one (eq. 23, third row:
-        # the heading rate from the body rates, divided by cos(pitch))
-        if self._gyro_rate is not None and self.state is not None:
-            self._dpsi += self._gyro_rate * (t - max(self._gyro_t, self.state.t))
-        self._gyro_t = t
-        self._gyro_rate = ((float(row["wy"]) * self._sin_roll + float(row["wz"]) * self._cos_roll)
-                           / self._gyro_div)
+        self._gyro_rows((t,), (row["wy"],), (row["wz"],), 0, 1)
+
+    def _gyro_rows(self, ts, wys, wzs, j0: int, j1: int) -> None:
+        """Gyro rows j0..j1-1 (nothing else moving the state meanwhile): at each, integrate the
+        previous rate up to its time, then hold its own (eq. 23, third row: the heading rate
+        from the body rates, divided by cos(pitch))."""
+        st = self.state
+        st_t = st.t if st is not None else 0.0
+        rate, gyro_t, dpsi = self._gyro_rate, self._gyro_t, self._dpsi
+        sr, cr, div = self._sin_roll, self._cos_roll, self._gyro_div
+        for j in range(j0, j1):
+            t = float(ts[j])
+            if rate is not None and st is not None:
+                dpsi += rate * (t - max(gyro_t, st_t))
+            gyro_t = t
+            rate = (float(wys[j]) * sr + float(wzs[j]) * cr) / div
+        self._gyro_rate, self._gyro_t, self._dpsi = rate, gyro_t, dpsi
 
     # what `process` does with an "imu" reading, for a caller that has split the streams already
     # (the agent: no second dispatch for the most frequent reading)
