@@ -3,10 +3,13 @@
     result = dry_run(plan, seed=0)               # or fly_course(course, interval_s=30.0, seed=0)
     write_run(result, stage_dir)                 # the run directory of CONTRACTS.md
 
-One loop, faster than real time: the world advances one tick (its dynamics step), the clock is
-set to the world's time, messages that have arrived are handed to their agents, and each agent
-takes its readings and runs whatever is due (filter on every reading, helm at its rate,
-controllers at theirs). The agents see only `fleetplan.vehicle_io` drivers and the clock.
+One loop, faster than real time: the clock is set to the world's time, messages that have
+arrived are handed to their agents, each agent takes its readings and runs whatever is due
+(filter on every reading, helm at its rate, controllers at theirs), then the world advances one
+tick (its dynamics step). The agents' commands act one control period after the readings they
+answer (`World.latency_s`: a real vehicle's computation and actuation delay), so the world's
+step to the next tick needs none of this tick's commands: with agents in a second process
+(`workers=2`) it runs while they compute, and the numbers stay those of one process. The agents see only `fleetplan.vehicle_io` drivers and the clock.
 Vehicles' nav reports to each other go through sim_stub's acoustic link model (TDMA slots,
 loss with range, sound-speed delay): a report reaches a neighbour late or not at all. The
 ship's reports and the transponders reach the vehicles the same way, inside the world.
@@ -122,16 +125,13 @@ WORKERS_ENV = "FLEETPLAN_AGENT_WORKERS"     # 1 or 2: overrides `default_workers
 
 
 def default_workers(n_agents: int) -> int:
-    """Processes to step the agents in by default: one, or $FLEETPLAN_AGENT_WORKERS. The second
-    process (`workers=2`) is exact but wakes the other twice every tick (4 Hz simulated), and
-    the world's step cannot overlap the agents' (they read what it produced, it needs their
-    commands): the most it can save is half the agents' share of a tick (~1.3x on idle
-    cores). On this project's shared 2-vCPU machine it loses: bundled mission, load 7-10,
-    alternating full runs, two processes took 0.91x, 1.67x and 2.97x the one-process wall
-    time; their critical path was 1.05x shorter than one process's CPU, the two processes
-    spending ~1.3x the CPU for the same work (each wake-up resumes on cold caches, often on
-    the core of the process that woke it). `python tests/bench/bench_dryrun.py --speed-only
-    --repeat 3` measures it again. It is there for machines with a core to spare."""
+    """Processes to step the agents in by default: $FLEETPLAN_AGENT_WORKERS if set, else two
+    when the machine has a core to spare (two or more cores, and the last minute's load average
+    leaves one free), else one. The results are the same either way (`workers`); only the
+    wall time differs. With commands acting one control period on (`World.latency_s`), the
+    world's step runs in the first process while the second steps its agents; on a busy
+    machine the second process's wake-ups (8 a simulated second) cost more than they save.
+    `python tests/bench/bench_dryrun.py --speed-only --repeat 3` measures both."""
     import os
 
     env = os.environ.get(WORKERS_ENV, "").strip()
@@ -142,18 +142,35 @@ def default_workers(n_agents: int) -> int:
             from fleetplan.errors import UserError
             raise UserError(f"{WORKERS_ENV} must be a whole number of processes (1 or 2), not {env!r}",
                             key=WORKERS_ENV) from None
-    return 1
+    return 2 if n_agents >= 2 and _spare_cores() >= 1.0 else 1
+
+
+def _spare_cores() -> float:
+    import os
+
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:          # not on Linux
+        cores = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except OSError:
+        return 0.0
+    return cores - 1 - load         # this process's own core taken
+
+
+WORLD_COST_AGENTS = 3.0   # the world's step costs about as much as this many agents' (bundled mission)
 
 
 def remote_agents(names: list[str], workers: int) -> list[str]:
-    """The agents a second process steps (`workers` = 2): the later half, the larger when the
-    count is odd. The world's step cannot overlap the agents' (they read what it produced,
-    it needs their commands), so the tick is world + the longer of the two processes' agent
-    phases + the hand-over: halves balance it (measured per agent and tick, bundled mission:
-    0.36 ms in the child, its unpickling and pickling included, 0.35 ms in the parent)."""
+    """The agents a second process steps (`workers` = 2): the later ones, enough that the
+    first process's share, the world's step and its own agents, takes about as long as the
+    second's (each tick costs the longer of the two plus the hand-over). Bundled mission: the
+    world's step as much as WORLD_COST_AGENTS agents', so 5 of 7 agents go to the second."""
     if workers < 2 or len(names) < 2:
         return []
-    return list(names[len(names) // 2:])
+    k = min(len(names), int(math.floor((len(names) + WORLD_COST_AGENTS) / 2.0 + 0.5)))
+    return list(names[len(names) - k:])
 
 
 def _fly(result: DryRunResult, clock: SimClock, tick_s: float, t_stop: float, progress,
@@ -200,6 +217,7 @@ def _fly(result: DryRunResult, clock: SimClock, tick_s: float, t_stop: float, pr
         if pool is not None:
             pool.terminate()
     world.flush()
+    clock.advance_to(world.t)      # the loop ends with the world's step past the agents' last tick
     result.wall_s = time.perf_counter() - wall0
     result.t_end = world.t
     result.sim_s = world.t - result.t_start
@@ -221,11 +239,8 @@ def _fly_loop(result, clock, tick_s, t_stop, progress, pool, remote, index, orde
     rindex = [index[n] for n in rnames]
     rpos = {n: k for k, n in enumerate(rnames)}
     rdrivers = [agents[n].driver for n in rnames]
+    world.latency_s = tick_s
     while world.t < t_stop - 1e-9:
-        a = time.perf_counter()
-        world.step(tick_s)
-        b = time.perf_counter()
-        t_sim += b - a
         now = world.t
         clock.advance_to(now)
         remote_inbox: dict = {}
@@ -239,6 +254,7 @@ def _fly_loop(result, clock, tick_s, t_stop, progress, pool, remote, index, orde
                     else:
                         agents[dst].receive(reading)
                     msgs["delivered"] += 1
+        a = time.perf_counter()
         if pool is not None:
             pool.start_tick(now, [world._take(i) for i in rindex],
                             [(rpos[n], r) for n, r in remote_inbox.items()] if remote_inbox else None,
@@ -247,17 +263,24 @@ def _fly_loop(result, clock, tick_s, t_stop, progress, pool, remote, index, orde
         for ag in order:
             ag.step()
             done[ag.name] = ag.done
+        b = time.perf_counter()
+        # the agents' commands act one control period on (`World.latency_s`): the world's step
+        # to the next tick needs none of them, so it runs while the second process steps its
+        # agents (the same numbers as one process, where it runs after them)
+        world.step(tick_s)
+        c = time.perf_counter()
+        t_sim += c - b
         if pool is not None:
             c_local = time.process_time() - c_local
             replies = pool.finish_tick()
-            # the two processes step their agents at once: the tick's critical path is the longer
             crit["local_s"] += c_local
             crit["overlap_s"] += max(c_local, pool.last_tick_cpu_s)
             for n, drv, (commands, is_done, rep) in zip(rnames, rdrivers, replies):
                 for act in commands:
-                    drv.command(act)
+                    drv.command(act, now)
                 done[n] = is_done
                 reports[n] = rep
+        t_agents += (b - a) + (time.perf_counter() - c)
         all_done = all(done.values())
         for src in names:
             if now < next_report[src]:
@@ -277,7 +300,6 @@ def _fly_loop(result, clock, tick_s, t_stop, progress, pool, remote, index, orde
                     msgs["lost"] += 1
                     continue
                 inbox.append((when, dst, SensorReading("node_report", row)))
-        t_agents += time.perf_counter() - b
         if progress is not None:
             progress.update(now - result.t_start, f"t = {now:7.0f} s")
         if all_done:

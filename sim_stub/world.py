@@ -77,8 +77,10 @@ class SimDriver:
         SensorReading and dict per row."""
         return self.world._take(self.index)
 
-    def command(self, actuators: Actuators) -> None:
-        self.world._command(self.index, actuators)
+    def command(self, actuators: Actuators, t: float | None = None) -> None:
+        """Actuators computed from the readings up to time `t` (default: the world's time now);
+        they act from `t + world.latency_s` (`World._command`)."""
+        self.world._command(self.index, actuators, t)
 
 
 class World:
@@ -153,6 +155,13 @@ class World:
         self.deliver = set(cfg["world"]["deliver"])
         self.lost_at = np.full(n, np.inf)
         self._stopped = np.zeros(n, bool)
+        # the agents' computation and actuation delay: a command computed from the readings up
+        # to t acts from the first dynamics step at or after t + latency_s. Dry runs set it to
+        # the agents' control period, as a real vehicle's one-sample computational delay; it is
+        # what lets the world step to the next tick while the agents compute (`fleetplan.dryrun`).
+        self.latency_s = 0.0
+        self._held: list[tuple[float, int, Actuators]] = []     # (acts from, vehicle, actuators)
+        self._next_act = np.inf
         self.pending = np.zeros((0, 4))
         self._last_path = np.full((n, len(beacons)), np.nan)     # the last solved path per (vehicle, transponder)
         self._last_path_t = np.full((n, len(beacons)), np.nan)
@@ -248,6 +257,8 @@ class World:
                 fleet.stop(newly)
                 self._stopped |= newly
                 next_loss = self.lost_at[~self._stopped].min(initial=np.inf)
+            if self.t >= self._next_act:
+                self._actuate()
             if cur.uniform:
                 cn, ce = cur.at_fast(self.t, None, None)
             else:
@@ -315,10 +326,24 @@ class World:
                 "speed_mps": float(np.sqrt(x[H_VN] ** 2 + x[H_VE] ** 2 + x[H_VD] ** 2)), "surge_mps": x[H_U]}
 
     # ---- agents -------------------------------------------------------------------------
-    def _command(self, i: int, a: Actuators) -> None:
-        if self.lost_at[i] <= self.t:
+    def _command(self, i: int, a: Actuators, t: float | None = None) -> None:
+        t = self.t if t is None else float(t)
+        if self.lost_at[i] <= t:
             return
-        self.fleet.command(i, a.rpm, a.rudder_rad, a.elevator_rad)
+        due = round(t + self.latency_s, 9) - 1e-9
+        self._held.append((due, i, a))
+        self._next_act = min(self._next_act, due)
+
+    def _actuate(self) -> None:
+        """The held commands whose time has come, in the order given (a later one for the same
+        vehicle overrides); none for a vehicle the world has stopped (lost)."""
+        now, held = self.t, self._held
+        due = [h for h in held if h[0] <= now]
+        self._held = [h for h in held if h[0] > now]
+        self._next_act = min((h[0] for h in self._held), default=np.inf)
+        for _, i, a in due:
+            if not self._stopped[i] and self.lost_at[i] > now:
+                self.fleet.command(i, a.rpm, a.rudder_rad, a.elevator_rad)
 
     def _drain(self, i: int) -> list[SensorReading]:
         return readings_from(self._take(i))

@@ -9,6 +9,7 @@ import pytest
 from fleetplan.agent import pool as pool_module
 from fleetplan.agent.pool import AgentPool
 from fleetplan.clock import SimClock
+from fleetplan import dryrun as dryrun_module
 from fleetplan.dryrun import WORKERS_ENV, default_workers, dry_run, remote_agents
 from fleetplan.errors import UserError
 from fleetplan.vehicle_io import Actuators
@@ -21,10 +22,11 @@ def _tables(result):
 
 
 def test_agents_in_a_second_process_fly_exactly_as_in_one():
-    plan = short_plan(4)
+    plan = short_plan(5)
     one = dry_run(plan, seed=3, workers=1)
     two = dry_run(plan, seed=3, workers=2)
-    assert two.profile["agent_workers"] == 2 and len(two.profile["remote_agents"]) == 2
+    # 4 in the second process, 1 beside the world's step in the first: both kinds compared
+    assert two.profile["agent_workers"] == 2 and len(two.profile["remote_agents"]) == 4
     assert list(two.agents) == list(one.agents)
     a, b = _tables(one), _tables(two)
     for name in a:
@@ -50,10 +52,13 @@ def test_agents_returned_from_the_second_process_drive_their_vehicles_again():
         assert agent.clock.now() == two.world.t
 
 
-def test_one_process_is_the_default_and_two_are_asked_for(monkeypatch):
+def test_two_processes_are_the_default_only_with_a_core_to_spare(monkeypatch):
     monkeypatch.delenv(WORKERS_ENV, raising=False)
-    assert default_workers(1) == 1 and default_workers(7) == 1
+    monkeypatch.setattr(dryrun_module, "_spare_cores", lambda: 0.4)
+    assert default_workers(7) == 1
     assert dry_run(short_plan(3), seed=0, t_stop=20.0).profile["agent_workers"] == 1
+    monkeypatch.setattr(dryrun_module, "_spare_cores", lambda: 1.2)
+    assert default_workers(7) == 2 and default_workers(1) == 1
 
 
 def test_the_environment_chooses_the_processes_and_rejects_a_non_number(monkeypatch):
@@ -64,10 +69,10 @@ def test_the_environment_chooses_the_processes_and_rejects_a_non_number(monkeypa
         default_workers(7)
 
 
-def test_the_second_process_takes_the_later_half_of_the_agents():
+def test_the_second_process_takes_the_later_agents_so_the_first_has_the_worlds_step_beside_the_rest():
     names = [f"auv{k}" for k in range(1, 8)]
-    assert remote_agents(names, 2) == names[3:]          # 4 of 7: halves, the larger when odd
-    assert remote_agents(names[:4], 2) == names[2:4]
+    assert remote_agents(names, 2) == names[2:]          # the world's step weighs ~3 agents
+    assert remote_agents(names[:4], 2) == names[:4]
     assert remote_agents(names, 1) == [] and remote_agents(names[:1], 2) == []
 
 

@@ -5,11 +5,12 @@
 
 Its session is a router listening on the endpoint named (the one listener of a dry run: agents
 and dispatcher connect to it, and so can an operator's console). Lockstep, so results do not
-depend on machine load: each tick the world steps, then one sample (`fleetplan/<fleet>/sim/steps`,
-`fleetplan.steps/1`, see fleetplan.fleet.lockstep) reaches every live agent with, for each
-vehicle, all its readings of the tick and the messages that reached it (`fleetplan.step/1`);
-each agent answers for itself with its actuators (`fleetplan.act/1` on `.../sim/<name>/act`) and
-the world waits for every answer before the next tick. Every `sync_s` of sim time the dispatcher
+depend on machine load: each tick one sample (`fleetplan/<fleet>/sim/steps`, `fleetplan.steps/1`,
+see fleetplan.fleet.lockstep) reaches every live agent with, for each vehicle, all its readings
+of the tick and the messages that reached it (`fleetplan.step/1`); each agent answers for itself
+with its actuators (`fleetplan.act/1` on `.../sim/<name>/act`). Commands act one control period
+after the readings they answer (`World.latency_s`, as in the in-process run), so the world steps
+to the next tick while the agents compute, and waits for every answer before stepping again. Every `sync_s` of sim time the dispatcher
 is asked too (`fleetplan/<fleet>/dispatcher/tick`, with the ship's reports) — while the agents
 step, when nothing it sends can arrive within the tick — and answers with the commands it sent,
 which enter the link at that sim time.
@@ -258,17 +259,21 @@ class SimNode:
             self.inbox.append((when, dst, item))
 
     # -- the agents' lockstep -------------------------------------------------------------------
-    def _exchange(self, now: float, steps: dict[str, dict]) -> dict[str, dict]:
-        """Publish one tick's steps; wait (no polling) until every agent stepped has answered, or
-        STEP_TIMEOUT_S passes; return the answers by vehicle (a missing one: that agent is gone)."""
+    def _publish(self, now: float, steps: dict[str, dict]) -> bool:
+        """Publish one tick's steps (False: no agent to step); `_answers` collects the replies."""
         if not steps:
-            return {}
+            return False
         with self._acts_in:
             self._tick += 1
             self._acts = {}
             self._awaiting = set(steps)
             tick = self._tick
         self.steps_pub.put(encode_steps(now, tick, steps))
+        return True
+
+    def _answers(self) -> dict[str, dict]:
+        """Wait (no polling) until every agent stepped has answered, or STEP_TIMEOUT_S passes;
+        the answers by vehicle (a missing one: that agent is gone)."""
         deadline = time.monotonic() + STEP_TIMEOUT_S
         with self._acts_in:
             while self._awaiting:
@@ -476,11 +481,11 @@ class SimNode:
         wall0 = time.perf_counter()
         cpu0 = time.process_time()
         prof = {"world_s": 0.0, "lockstep_s": 0.0, "encode_s": 0.0, "wait_s": 0.0, "ticks": 0, "mavlink_step_s": 0.0, "mavlink_sync_s": 0.0}
+        # commands act one control period on (World.latency_s, as in fleetplan.dryrun): the world
+        # steps to the next tick while the agents compute this one's
+        world.latency_s = self.tick_s
         while world.t < self.t_stop - 1e-9 and active:
-            a = time.perf_counter()
-            world.step(self.tick_s)
             now = world.t
-            prof["world_s"] += time.perf_counter() - a
             dying = set()
             for n in active:
                 if lose_at[n] is not None and now >= lose_at[n]:
@@ -549,19 +554,24 @@ class SimNode:
                     next_report[n] = link.slot_start(n, now + 0.5 * frame)
             b = time.perf_counter()
             # the readings as rows straight from the world's columns (World._take; not through
-            # SensorReadings only to be taken apart): this runs while the whole fleet waits
+            # SensorReadings only to be taken apart), taken before the world steps on
             steps = {n: {"schema": "fleetplan.step/1", "vehicle": n, "t": now,
                          "readings": rows_of(world._take(self.drivers[n].index)), "inbox": due[n],
                          "want_report": want[n], "link": not muted(self.faults, n, now), "die": n in dying}
                      for n in lockstep}
             e = time.perf_counter()
             prof["encode_s"] += e - b
-            replies = self._exchange(now, steps)
-            prof["wait_s"] += time.perf_counter() - e
+            asked = self._publish(now, steps)
+            a = time.perf_counter()
+            world.step(self.tick_s)
+            w = time.perf_counter()
+            prof["world_s"] += w - a
+            replies = self._answers() if asked else {}
+            prof["wait_s"] += (a - e) + (time.perf_counter() - w)
             if pending_sync is not None:
                 self._sync_end(pending_sync, now)
                 pending_sync = None
-            prof["lockstep_s"] += time.perf_counter() - b
+            prof["lockstep_s"] += time.perf_counter() - b - (w - a)     # the world's step is world_s
             prof["ticks"] += 1
             for n in [n for n in self.mav if n in active and want[n] and not self.mav[n].done]:
                 self._send_report(n, self.mav[n].agent.report(), active, now)
@@ -581,7 +591,7 @@ class SimNode:
                     active.remove(n)
                     self.log(f"sim: {n}'s agent stopped answering at t = {now:.1f} s")
                     continue
-                self.drivers[n].command(Actuators(r["rpm"], r["rudder_rad"], r["elevator_rad"]))
+                self.drivers[n].command(Actuators(r["rpm"], r["rudder_rad"], r["elevator_rad"]), now)
                 done[n] = r["done"]
                 if r["done"] or muted(self.faults, n, now):
                     continue
