@@ -94,6 +94,7 @@ class AvoidCollision(Behavior):
             return None
         # one row per contact: relative position and contact velocity
         rows = []
+        vels = []                                   # the rows' contact velocities (a cache key)
         now, osx, osy = self.time_s, self.osx, self.osy
         trig = self.__dict__.setdefault("_trig", {})
         completed, inner, outer = self.completed_dist, self.pwt_inner_dist, self.pwt_outer_dist
@@ -102,8 +103,9 @@ class AvoidCollision(Behavior):
             hit = trig.get(c.name)
             if hit is None or hit[0] is not c:
                 h = math.radians(c.heading_deg)
-                hit = trig[c.name] = (c, math.sin(h), math.cos(h))
-            _, sin_h, cos_h = hit
+                sin_h, cos_h = math.sin(h), math.cos(h)
+                hit = trig[c.name] = (c, sin_h, cos_h, (c.speed_mps * sin_h, c.speed_mps * cos_h))
+            _, sin_h, cos_h, vel = hit
             dt = max(0.0, now - c.time_s)          # Contact.at, term for term
             px = c.x_m + c.speed_mps * dt * sin_h - osx
             py = c.y_m + c.speed_mps * dt * cos_h - osy
@@ -118,12 +120,13 @@ class AvoidCollision(Behavior):
                 w = self._weight(r)
                 if w <= 0:
                     continue
-            rows.append((px, py, c.speed_mps * sin_h, c.speed_mps * cos_h, w))
+            rows.append((px, py, vel[0], vel[1], w))
+            vels.append(vel)
         if not rows:
             return None
         a = np.asarray(rows, dtype=np.float32)   # float32: 0.1 mm at 1 km, half the memory traffic
         px, py, w = a[:, 0:1], a[:, 1:2], a[:, 4]
-        wx, wy, w2, nw2 = self._relative_velocity(rows, a)
+        wx, wy, w2, nw2 = self._relative_velocity(tuple(vels), a)
         dot = px * wx
         dot += py * wy
         t = np.divide(dot, nw2)                    # time of closest approach, clipped to [0, T]
@@ -142,17 +145,19 @@ class AvoidCollision(Behavior):
         c *= 100.0 / span
         np.maximum(c, 0.0, out=c)
         np.minimum(c, 100.0, out=c)
-        hs = (w @ c).astype(np.float64).reshape(dom.n_hc, dom.n_sc)
+        if len(rows) == 1 and rows[0][4] == 1.0:
+            hs = c.astype(np.float64).reshape(dom.n_hc, dom.n_sc)    # w @ c of one full weight
+        else:
+            hs = (w @ c).astype(np.float64).reshape(dom.n_hc, dom.n_sc)
         self.post("AVOIDING", "true")
         return Objective(pwt=self.pwt, hs=hs)
 
-    def _relative_velocity(self, rows, a):
+    def _relative_velocity(self, key, a):
         """Each contact's velocity relative to ownship in every (heading, speed) cell, with
         |w|^2 (floored) and its negative. They depend on the contacts' reported velocities
         only, not on where anyone is, so they are kept until a contact reports again (the
         float32 grids, bit for bit, as computed in full)."""
         dom = self.domain
-        key = tuple((r[2], r[3]) for r in rows)
         hit = self.__dict__.get("_relvel")
         if hit is not None and hit[0] == key and hit[1] is dom:
             return hit[2]

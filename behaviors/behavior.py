@@ -315,7 +315,11 @@ class Behavior:
     def update_platform(self) -> bool:
         """Read ownship nav (MOOS updatePlatformInfo); posts an error if X/Y/heading are missing."""
         bb = self.bb
-        x, y, h = bb.num("NAV_X"), bb.num("NAV_Y"), bb.num("NAV_HEADING")
+        # the blackboard holds plain floats (or strings): a float read as it is, as `num` would
+        vals = bb._vals
+        x, y, h = vals.get("NAV_X"), vals.get("NAV_Y"), vals.get("NAV_HEADING")
+        if type(x) is not float or type(y) is not float or type(h) is not float:
+            x, y, h = bb.num("NAV_X"), bb.num("NAV_Y"), bb.num("NAV_HEADING")
         if x is None or y is None:
             self.post_error("No ownship X/Y info in info_buffer.")
             return False
@@ -323,8 +327,9 @@ class Behavior:
             self.post_error("No ownship heading info in info_buffer.")
             return False
         self.osx, self.osy, self.osh = x, y, h % 360.0
-        self.osv = bb.num("NAV_SPEED", 0.0)
-        self.osd = bb.num("NAV_DEPTH", 0.0)
+        v, d = vals.get("NAV_SPEED"), vals.get("NAV_DEPTH")
+        self.osv = v if type(v) is float else bb.num("NAV_SPEED", 0.0)
+        self.osd = d if type(d) is float else bb.num("NAV_DEPTH", 0.0)
         return True
 
     # -- the per-iteration state machine (BehaviorSet::produceOF) ----------------------------
@@ -339,7 +344,7 @@ class Behavior:
             self.osx, self.osy = nav
 
     def iterate(self, time_s: float, helm_iteration: int) -> Objective | None:
-        if self.state == "idle" and self._idle_is_quiet() and not self.check_conditions():
+        if self.state == "idle" and self._idle_is_bookkeeping() and not self.check_conditions():
             # idle and staying so (its conditions still fail): of the full pass below only
             # the bookkeeping has an effect (no flags, no hooks, no updates to read)
             self._posts = []
@@ -357,7 +362,7 @@ class Behavior:
         old = self.state
         flags = self.flags
         # (the `if`s in front of calls skip calls that would return at once)
-        if self.update_var and self.check_updates():
+        if self.update_var and self._unread_updates() and self.check_updates():
             self.on_set_param_complete()
         if self.duration_reset_var:
             self.check_duration_reset()
@@ -383,7 +388,7 @@ class Behavior:
             if old == "idle":
                 self.on_idle_to_run_state()
             obj = self.on_run_state()
-            if old in ("idle", ""):
+            if old in ("idle", "") and flags["runflag"]:
                 self.post_flags("runflag")
             if flags["runxflag"]:
                 self.post_flags("runxflag")
@@ -399,8 +404,11 @@ class Behavior:
                 self.on_inactive_state()
             self._update_state_durations("running")
         # idle (conditions false) stays idle within the iteration: the blackboard does not
-        # change while behaviours run, so only a behaviour that completed needs the re-check
-        if (new != "idle" or self.completed) and self.is_runnable() == "completed":
+        # change while behaviours run, so only a behaviour that completed needs the re-check.
+        # Nor can a running one complete here without a duration (or a reset due): its
+        # re-check would only re-read the conditions it has just read
+        if self.completed or (new != "idle" and self._recheck_can_complete()
+                              and self.is_runnable() == "completed"):
             new = "completed"
             self.on_complete_state()
         if self.iteration == 1:
@@ -408,11 +416,31 @@ class Behavior:
         self.state = new
         return obj
 
-    def _idle_is_quiet(self) -> bool:
+    def _recheck_can_complete(self) -> bool:
+        """Whether `is_runnable` could say "completed" (or do anything) for a behaviour that
+        is not complete: only through its duration or a duration reset due."""
+        return self.duration != -1 or self._dur_reset_pending
+
+    def _unread_updates(self) -> bool:
+        """Posts to the `updates` variable this behaviour has not read yet (when none,
+        `check_updates` would find nothing and leave its sequence number as it is)."""
+        hist = self.bb._hist.get(self.update_var)
+        return bool(hist) and hist[-1][0] != self._update_seq
+
+    def _idle_is_bookkeeping(self) -> bool:
+        """`_idle_is_quiet`, or quiet but for an `updates` variable with nothing new on it:
+        its idle iteration reads nothing either."""
+        if self.update_var:
+            if self.bb is None or self._unread_updates():
+                return False
+            return self._idle_is_quiet(ignore_updates=True)
+        return self._idle_is_quiet()
+
+    def _idle_is_quiet(self, ignore_updates: bool = False) -> bool:
         """An idle iteration of this behaviour does nothing but count: no `updates` or
         duration-reset variable to read, no idle hooks, past its first iteration, not
         complete (see `iterate`)."""
-        return (not self.update_var and not self.duration_reset_var and not self.completed
+        return ((ignore_updates or not self.update_var) and not self.duration_reset_var and not self.completed
                 and self._config_posted and self.iteration >= 1 and self.bb is not None
                 and type(self).on_idle_state is Behavior.on_idle_state
                 and type(self).on_every_state is Behavior.on_every_state)
@@ -448,7 +476,7 @@ class Behavior:
             return "idle"
         if self._dur_reset_pending:
             self.duration_reset()
-        if self.duration_exceeded():
+        if self.duration != -1 and self.duration_exceeded():   # (without one it returns False)
             self.set_complete()
             if self.perpetual:
                 self._dur_reset_pending = True

@@ -22,7 +22,8 @@ class ConstantDepth(ConstantPeak):
 
     def on_run_state(self):
         self.osd = self.bb.num("NAV_DEPTH", 0.0)
-        self.report_mismatch(self.mismatch())
+        if self.depth_mismatch_var:        # (the mismatch is only wanted to be reported)
+            self.report_mismatch(self.mismatch())
         return Objective(pwt=self.pwt, depth=zaic_peak(self.domain.depth_m, self.depth, self.peakwidth,
                                                        self.basewidth, self.summitdelta))
 

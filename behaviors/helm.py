@@ -16,7 +16,7 @@ Time is the helm time handed in (seconds since the plan epoch), never the wall c
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 from behaviors.behavior import Behavior
 from behaviors.blackboard import Blackboard, auto_value
@@ -44,6 +44,17 @@ class Decision:
     @property
     def ok(self) -> bool:
         return self.allstop == "clear"
+
+
+_DECISION_FIELDS = tuple(f.name for f in fields(Decision))
+
+
+def _decision(*values) -> Decision:
+    """Decision(*values), built without the frozen dataclass's __init__: that sets each of the
+    ten fields through object.__setattr__, a cost paid at every helm iteration."""
+    d = object.__new__(Decision)
+    d.__dict__.update(zip(_DECISION_FIELDS, values))
+    return d
 
 
 class Helm:
@@ -121,10 +132,11 @@ class Helm:
         owners: list[Behavior] = []
         halted = False
         states = {}
-        pending: list[tuple[str, object, bool, str]] = []
-        keep = []
+        posters: list[Behavior] = []      # those with posts, applied once all have run
         iteration = self.iteration
-        for b in self.behaviors:
+        behaviors = self.behaviors
+        finished = False
+        for b in behaviors:
             try:
                 obj = b.iterate(time_s, iteration)
             except Exception as exc:          # a faulty behaviour halts the helm; it never crashes it
@@ -135,16 +147,27 @@ class Helm:
                 owners.append(b)
             if not b.state_ok:
                 halted = True
-            name, state = b.name, b.state
             if b._posts:
-                pending.extend([(var, val, rep, name) for var, val, rep in b._posts])
-            states[name] = state
-            if state != "completed":
-                keep.append(b)
-        self.behaviors = keep         # completed behaviours leave the set, as in MOOS
-        for var, val, rep, who in pending:
-            bb.post(var, val)
-            self._emit(out, var, val, rep, key=(who, var))
+                posters.append(b)
+            states[b.name] = state = b.state
+            if state == "completed":
+                finished = True
+        if finished:                  # completed behaviours leave the set, as in MOOS
+            self.behaviors = [b for b in behaviors if b.state != "completed"]
+        last_out = self._last_out
+        bhv_errors: list[str] = []
+        for b in posters:
+            who = b.name
+            for var, val, rep in b._posts:
+                bb.post(var, val)
+                if var == "BHV_ERROR":
+                    bhv_errors.append(str(val))
+                if not rep:           # `_emit`, inline: most iterations post a few of these
+                    k = (who, var)
+                    if last_out.get(k, _UNSET) == val:
+                        continue
+                    last_out[k] = val
+                out.append((var, val))
         sol = solve(self.domain, objectives) if objectives else None
         nan_errors: list[str] = []
         if sol is not None and not math.isfinite(sol.utility):
@@ -167,9 +190,11 @@ class Helm:
         elif not objectives:
             reason = "NothingToDo"
         else:
-            missing = [v for v, got in (("heading", sol.heading_deg), ("speed", sol.speed_mps),
-                                        ("depth", sol.depth_m))
-                       if got is None and v not in self.domain.optional]
+            missing = None
+            if sol.heading_deg is None or sol.speed_mps is None or sol.depth_m is None:
+                missing = [v for v, got in (("heading", sol.heading_deg), ("speed", sol.speed_mps),
+                                            ("depth", sol.depth_m))
+                           if got is None and v not in self.domain.optional]
             if missing:
                 reason = "MissingDecVars:" + ",".join(missing)
                 bb.post("BHV_ERROR", reason)
@@ -181,10 +206,15 @@ class Helm:
             self.allstop = reason
             h, s, d = sol.heading_deg, sol.speed_mps, sol.depth_m
             self._last = {"heading": h, "speed": s, "depth": d}
-            for key, val in (("heading", h), ("speed", s), ("depth", d)):
-                if val is not None:
-                    bb.post(DECISION_VARS[key], val)
-                    out.append((DECISION_VARS[key], val))
+            if h is not None:
+                bb.post("DESIRED_HEADING", h)
+                out.append(("DESIRED_HEADING", h))
+            if s is not None:
+                bb.post("DESIRED_SPEED", s)
+                out.append(("DESIRED_SPEED", s))
+            if d is not None:
+                bb.post("DESIRED_DEPTH", d)
+                out.append(("DESIRED_DEPTH", d))
         else:
             grace = reason == "NothingToDo" or reason.startswith("MissingDecVars")
             self._no_decisions = self._no_decisions + 1 if grace else 0
@@ -197,10 +227,12 @@ class Helm:
                 for key in ("heading", "speed", "depth"):
                     bb.post(DECISION_VARS[key], 0.0)
                     out.append((DECISION_VARS[key], 0.0))
-        errors = tuple(str(val) for var, val, _, _ in pending if var == "BHV_ERROR") + tuple(nan_errors)
+        errors = ()
+        if bhv_errors or nan_errors:
+            errors = tuple(bhv_errors) + tuple(nan_errors)
         if reason.startswith("MissingDecVars"):
             errors += (reason,)
-        return Decision(time_s, self.iteration, h, s, d, reason, tuple(out), states, mode_vals, errors)
+        return _decision(time_s, self.iteration, h, s, d, reason, tuple(out), states, mode_vals, errors)
 
     def _emit(self, out: list, var: str, val, repeatable: bool, key=None) -> None:
         """Non-repeatable posts leave the helm only when their value changes for that behaviour

@@ -108,7 +108,7 @@ def zaic_peak(grid: np.ndarray, summit: float, peakwidth: float, basewidth: floa
     return out
 
 
-_SORTED: dict = {}          # id(grid) -> (grid, is it non-decreasing): see `_wrapped_distance`
+_SORTED: dict = {}          # id(grid) -> (grid, sorted float64?, first, last): see `_wrapped_distance`
 
 
 def _wrapped_distance(grid: np.ndarray, summit: float, wrap: float) -> np.ndarray:
@@ -126,9 +126,13 @@ def _wrapped_distance(grid: np.ndarray, summit: float, wrap: float) -> np.ndarra
     if hit is None or hit[0] is not grid:
         if len(_SORTED) >= 256:
             _SORTED.clear()
-        hit = _SORTED[id(grid)] = (grid, bool(grid.ndim == 1 and grid.size > 0
-                                              and np.all(grid[1:] >= grid[:-1])))
-    if hit[1] and -wrap <= x[0] and x[-1] < 2.0 * wrap:
+        ok = bool(grid.ndim == 1 and grid.size > 0 and grid.dtype == np.float64
+                  and np.all(grid[1:] >= grid[:-1]))
+        # the grid's ends as Python floats: x's ends are then (g - summit) + half, the very
+        # IEEE sums numpy makes, without reading numpy scalars back
+        hit = _SORTED[id(grid)] = (grid, ok, float(grid[0]) if ok else 0.0,
+                                   float(grid[-1]) if ok else 0.0)
+    if hit[1] and -wrap <= (hit[2] - summit) + half and (hit[3] - summit) + half < 2.0 * wrap:
         i0 = int(x.searchsorted(0.0))
         i1 = int(x.searchsorted(wrap))
         if i0:

@@ -113,7 +113,11 @@ class OpRegion(Behavior):
         if x is None or y is None:
             self.post_error("No ownship info in info_buffer")
             return
-        inside = all(p.contains(x, y) for p in self.polygons)
+        inside = True
+        for p in self.polygons:           # all(...), without a generator per iteration
+            if not p.contains(x, y):
+                inside = False
+                break
         if inside:
             self._secs_out = 0.0
             self._secs_in = self._secs_in + dt if self._in_poly else 0.0

@@ -315,15 +315,16 @@ class Waypoint(Behavior):
         if not self.update_platform():
             return None
         get = self.bb.get
-        lead_allowed = all(c.evaluate(get) for c in self.lead_conditions)
+        lead_allowed = not self.lead_conditions or all(c.evaluate(get) for c in self.lead_conditions)
         this_pt, this_i = e.point, e.index
+        reporting = self.var_report.lower() != "silent"
         if self._prevpt is None:
             self._prevpt = (self.osx, self.osy)
         e.prev_point = self._prevpt
         feedback = e.step(self.osx, self.osy)
         hit = feedback in ("advanced", "cycled", "completed")
         if feedback in ("completed", "cycled"):
-            if self.var_report.lower() != "silent":
+            if reporting:
                 self.post(self.var_report, f"behavior-name={self.name},{feedback}")
             for f in self.cycle_flags:
                 self.post_flag(f, True)
@@ -350,7 +351,7 @@ class Waypoint(Behavior):
         if e.index != self._prev_index:
             self.post(self.var_index, float(e.index))
             self._prev_index = e.index
-        if self.var_report.lower() != "silent":
+        if reporting:
             dist = math.hypot(self.osx - self.nextpt[0], self.osy - self.nextpt[1])
             eta = dist / self.osv if self.osv > 0 else -1.0
             self.post(self.var_report, f"vname={self.bb.ownship},behavior-name={self.name},index={e.index},"

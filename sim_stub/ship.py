@@ -51,6 +51,9 @@ class Ship:
         object.__setattr__(self, "_ends", (self._end_velocity(0), self._end_velocity(-1)))
         tr = self.track
         object.__setattr__(self, "_span", (tr.t[0], tr.t[-1]) if len(tr.t) else (np.nan, np.nan))
+        # what `state` reads at every call, gathered once (the world asks ~4 times per tick)
+        object.__setattr__(self, "_rate", 1.0 + self.speed_error)
+        object.__setattr__(self, "_xy", (tr.t, tr.north, tr.east, self._h_unwrapped))
 
     def _end_velocity(self, end: int) -> tuple[float, float]:
         """(v_north, v_east) the ship keeps beyond one end of its track: along the end's heading
@@ -72,7 +75,7 @@ class Ship:
 
     def _track_time(self, t: np.ndarray) -> np.ndarray:
         t_first = self._span[0]
-        tau = t_first + (t - t_first) * (1.0 + self.speed_error)
+        tau = t_first + (t - t_first) * self._rate
         for late in self.lateness:
             tau = tau - late.delay(t)
         return tau
@@ -82,10 +85,9 @@ class Ship:
         if type(t) is not np.ndarray or t.dtype != np.float64 or t.ndim != 1:
             t = np.atleast_1d(np.asarray(t, float))
         t_first, t_last = self._span
-        tau = self._track_time(t)
-        tr = self.track
-        n, e = _interp(tau, tr.t, tr.north), _interp(tau, tr.t, tr.east)
-        h = _interp(tau, tr.t, self._h_unwrapped)
+        tau = self._track_time(t) if self.lateness else t_first + (t - t_first) * self._rate
+        tt, tn, te, th = self._xy
+        n, e, h = _interp(tau, tt, tn), _interp(tau, tt, te), _interp(tau, tt, th)
         # beyond its track the ship holds its end heading and speed (it was under way before
         # the track starts and stays so after it ends): no standstill, no jump to speed
         # (before the start on the clock itself: lateness and speed error act along the track)

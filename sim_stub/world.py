@@ -46,7 +46,16 @@ IMU_ROWS = (H_ROLL, H_PITCH, H_YAW, H_DROLL, H_DPITCH, H_DYAW, H_AN, H_AE, H_AD)
 SHIP_REACH_M = 300.0   # beyond this a 60 m ship's field is under 0.3 nT
 CLOSING_MPS = 10.0     # vehicle and ship approach each other no faster than this
 ROW_INDEX: dict[tuple, np.ndarray] = {}   # rows tuple -> (1, R) index array for `World._interp`
+NO_TIMES = np.zeros(0)                    # `World._times` when no sample falls in the interval (read only)
+NO_TIMES.flags.writeable = False
 KEEP_S = 30.0          # recent states kept for interpolation (longest acoustic round trip + margin)
+
+
+try:   # the clip ufunc itself: np.clip's wrapper costs more than clipping a few values
+    from numpy._core.umath import clip as _clip
+except ImportError:  # pragma: no cover - another numpy layout
+    def _clip(a, lo, hi):
+        return np.minimum(np.maximum(a, lo), hi)
 
 
 def _rng(seed: int, name: str) -> np.random.Generator:
@@ -163,6 +172,7 @@ class World:
         self._held: list[tuple[float, int, Actuators]] = []     # (acts from, vehicle, actuators)
         self._next_act = np.inf
         self.pending = np.zeros((0, 4))
+        self._next_ping = [-math.inf] * n      # per vehicle: no ping of its before this time (`_ranging`)
         self._last_path = np.full((n, len(beacons)), np.nan)     # the last solved path per (vehicle, transponder)
         self._last_path_t = np.full((n, len(beacons)), np.nan)
         self.gaps = [tuple(g) for g in cfg["magnetometer"]["gaps"]]
@@ -386,6 +396,8 @@ class World:
     def _times(self, rate_hz: float, t_a: float, t_b: float) -> np.ndarray:
         k0 = math.floor(t_a * rate_hz + 1e-9) + 1       # math.floor: these are scalars
         k1 = math.floor(t_b * rate_hz + 1e-9)
+        if k1 < k0:
+            return NO_TIMES      # half the ticks of a 4 Hz stream, three in four of a 1 Hz one
         return np.arange(k0, k1 + 1, dtype=float) / rate_hz
 
     def _interp(self, T: np.ndarray, X: np.ndarray, ts: np.ndarray, rows=None) -> np.ndarray:
@@ -451,7 +463,7 @@ class World:
             self._ship_reports(self.t_done, t_b)
             self.t_done = t_b
         oldest = min(self.t_done_s.values())
-        keep = int(np.searchsorted(T, min(oldest, t_b - KEEP_S) - 1e-9)) - 1
+        keep = int(T.searchsorted(min(oldest, t_b - KEEP_S) - 1e-9)) - 1
         if keep > 0:
             self._T, self._X = self._T[keep:], self._X[keep:]
             self._lo += keep
@@ -503,9 +515,11 @@ class World:
                                 self.cfg["compass"]["noise_deg"], self.rngs["compass"])
         self._split("compass", ts, {"heading_deg": h})
 
-    def _specific_force(self, S):
+    def _specific_force(self, S, roll=None, pitch=None):
         f = self._flat
-        R = rot_body_to_ned(f(S, H_ROLL), f(S, H_PITCH), f(S, H_YAW))
+        if roll is None:
+            roll, pitch = f(S, H_ROLL), f(S, H_PITCH)
+        R = rot_body_to_ned(roll, pitch, f(S, H_YAW))
         acc = S[:, H_AN:H_AD + 1, :].transpose(0, 2, 1).reshape(-1, 3)    # column_stack of the three
         return R, sensors.specific_force(acc, R)
 
@@ -527,10 +541,10 @@ class World:
 
     def _s_imu(self, ts, S, t_a, t_b):
         f = self._flat
-        R, fb = self._specific_force(S)
+        roll, pitch = f(S, H_ROLL), f(S, H_PITCH)      # flattened once for both
+        R, fb = self._specific_force(S, roll, pitch)
         rates = np.empty((len(ts) * len(self.names), 3))
-        rates[:, 0], rates[:, 1], rates[:, 2] = body_rates(f(S, H_ROLL), f(S, H_PITCH), f(S, H_DROLL), f(S, H_DPITCH),
-                                                           f(S, H_DYAW))
+        rates[:, 0], rates[:, 1], rates[:, 2] = body_rates(roll, pitch, f(S, H_DROLL), f(S, H_DPITCH), f(S, H_DYAW))
         a, w = sensors.imu(fb, rates, R, self.lat_rad, self._vi(ts), self.errors, self.cfg["imu"], self.rngs["imu"])
         self._split("imu", ts, {"ax": a[:, 0], "ay": a[:, 1], "az": a[:, 2],
                                 "wx": w[:, 0], "wy": w[:, 1], "wz": w[:, 2]})
@@ -615,25 +629,19 @@ class World:
         n, nb = len(self.names), len(self.beacons)
         interval = cfg["interval_s"]
         one_way = cfg["mode"] == "one_way"
-        pings = []                          # (t0, vehicle), each to every transponder
-        for i in range(n):
-            phase = 0.0 if one_way else i * interval / n      # vehicles take turns interrogating
-            k0 = math.floor((t_a - phase) / interval + 1e-9) + 1
-            k1 = math.floor((t_b - phase) / interval + 1e-9)
-            for k in range(k0, k1 + 1):
-                pings.append((k * interval + phase, i))
+        pings = self._pings(t_a, t_b, interval, one_way)      # (t0, vehicle), each to every transponder
         if not pings and not (len(self.pending) and (self.pending[:, 3] <= t_b).any()):
             return                          # nothing sent, nothing due
         P = X[:, H_N:H_D + 1, :].transpose(0, 2, 1)      # (T, N, 3) positions
 
         T_first, T_last, j_max = T[0], T[-1], len(T) - 1
+        span = T[1:] - T[:-1]         # T[j] - T[j0] of every step, subtracted once per call, not per solve
 
         def vehicles_at(t, vi):
-            tc = np.minimum(np.maximum(t, T_first), T_last)       # held beyond the last step
-            j = np.minimum(np.maximum(T.searchsorted(tc), 1), j_max)
-            j0 = j - 1
-            w = ((tc - T[j0]) / (T[j] - T[j0]))[:, None]
-            return P[j0, vi] * (1 - w) + P[j, vi] * w
+            tc = _clip(t, T_first, T_last)       # held beyond the last step
+            j0 = _clip(T.searchsorted(tc), 1, j_max) - 1
+            w = ((tc - T[j0]) / span[j0])[:, None]
+            return P[j0, vi] * (1 - w) + P[j0 + 1, vi] * w
 
         def beacons_at(t, bi):
             return self._beacon_placer(bi)(t)
@@ -655,7 +663,7 @@ class World:
                                        axis=1)
             new[:, 3] = t0 + legs * d0 / self.c_water - 0.05
             blocks.append(new)
-        pend = blocks[0] if len(blocks) == 1 else np.vstack(blocks)
+        pend = blocks[0] if len(blocks) == 1 else np.concatenate(blocks)
         pend = pend[pend[:, 0] >= T[0]]     # older than the buffer: cannot be solved (should not happen)
         sel = (pend[:, 3] <= t_b).nonzero()[0]
         if not len(sel):
@@ -692,7 +700,7 @@ class World:
         keep, meas, outl = acoustics.corrupt(path, travel, sin_el, cfg, self.c_assumed, t3, one_way,
                                              self.rngs["ranges"])
         ids = self._beacon_ids
-        for i in np.unique(vi[keep]).tolist():      # the vehicles with replies in (one or two)
+        for i in sorted(set(vi[keep].tolist())):      # the vehicles with replies in (one or two)
             k = (keep & (vi == i)).nonzero()[0]
             k = k[t3[k].argsort(kind="stable")]        # in order of arrival
             tt = t3[k]
@@ -700,6 +708,26 @@ class World:
             self._emit(i, "ranges", {"t": tt, "beacon": beacon, "range_m": meas[k], "t_ping": t0[k]})
             self.logs[i].setdefault("ranges_truth", []).append(
                 {"t": tt, "beacon": beacon, "true_range_m": path[k], "outlier": outl[k].astype(int)})
+
+    def _pings(self, t_a: float, t_b: float, interval: float, one_way: bool) -> list[tuple[float, int]]:
+        """(t0, vehicle) of the interrogations in (t_a, t_b], by vehicle, then time; called with
+        t_a the previous call's t_b."""
+        n = len(self.names)
+        pings = []
+        # a vehicle whose next ping (found the last time it was looked at, as t_a only grows)
+        # is still more than 1e-6 of an interval away cannot ping yet (the floor's 1e-9 slack
+        # is far inside that): most ticks, six of the seven are passed over without a floor
+        next_ping, margin = self._next_ping, 1e-6 * interval
+        for i in range(n):
+            if t_b < next_ping[i] - margin:
+                continue
+            phase = 0.0 if one_way else i * interval / n      # vehicles take turns interrogating
+            k0 = math.floor((t_a - phase) / interval + 1e-9) + 1
+            k1 = math.floor((t_b - phase) / interval + 1e-9)
+            for k in range(k0, k1 + 1):
+                pings.append((k * interval + phase, i))
+            next_ping[i] = (k1 + 1) * interval + phase
+        return pings
 
     def _beacon_placer(self, bi: np.ndarray):
         """positions_at(t) -> (M, 3) of the transponders `bi` at times t (M,): the fixed ones
@@ -791,20 +819,33 @@ class World:
         self.flush()
         key = "truth_full" if stream == "truth" else stream
         i = self.names.index(name)
+        if self.block_logs.get(key):
+            ts, shaped = self._joined_blocks(key)
+            return {"t": ts.copy(), **{k: v[:, i].copy() for k, v in shaped.items()}}
         parts = self.logs[i].get(key, [])
-        blocks = self.block_logs.get(key)
-        if blocks:
-            parts = [{"t": ts, **{k: v[:, i] for k, v in shaped.items()}} for ts, shaped in blocks]
         if not parts:
             return {}
         return {c: np.concatenate([np.asarray(p[c]) for p in parts]) for c in parts[0]}
+
+    def _joined_blocks(self, key: str) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """A block stream's log as one (time, vehicle) block: joined once, then every vehicle's
+        columns are slices of it (not a dict per block and vehicle, joined per vehicle)."""
+        blocks = self.block_logs[key]
+        if len(blocks) > 1:
+            joined = (np.concatenate([ts for ts, _ in blocks]),
+                      {k: np.concatenate([shaped[k] for _, shaped in blocks]) for k in blocks[0][1]})
+            blocks[:] = [joined]      # later blocks are appended after it
+        return blocks[0]
 
     def ship_table(self, *, true: bool = False) -> dict[str, np.ndarray]:
         self.flush()
         if not self.ship_log:
             return {}
-        k = 1 if true else 0
-        return {c: np.concatenate([np.asarray(p[k][c]) for p in self.ship_log]) for c in self.ship_log[0][k]}
+        if len(self.ship_log) > 1:
+            # joined once (beacon_table asks again for every vehicle's log); reports come after it
+            self.ship_log[:] = [tuple({c: np.concatenate([np.asarray(p[k][c]) for p in self.ship_log])
+                                       for c in self.ship_log[0][k]} for k in (0, 1))]
+        return {c: np.array(v) for c, v in self.ship_log[0][1 if true else 0].items()}
 
     def beacon_table(self) -> dict[str, np.ndarray]:
         """beacons.csv: fixed transponders one row each; ship transponders along the *reported* track."""

@@ -406,10 +406,8 @@ class Agent:
         k = len(self.ship.rows)
         sigma = math.hypot(self.ship.rms_m / math.sqrt(max(k - 3, 1)),
                            SHIP_FIT_DRIFT_FRAC * fit[4] * max(age, 0.0))
-        for tid, x, y, z in self.cfg.ship_transponders:
-            filt.process(SensorReading("beacons", {"t": now, "beacon": tid, "north_m": n + c * x - s * y,
-                                                   "east_m": e + s * x + c * y, "depth_m": z,
-                                                   "sigma_m": sigma}))
+        filt.place_beacons(float(now), [(tid, n + c * x - s * y, e + s * x + c * y, z, sigma)
+                                        for tid, x, y, z in self.cfg.ship_transponders])
 
     def _control(self, now: float) -> None:
         dt = self._ctl_dt if self._last_ctl_t is None else min(max(now - self._last_ctl_t, 1e-3), 1.0)

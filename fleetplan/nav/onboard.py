@@ -121,6 +121,8 @@ class OnboardConfig:
         # derived once: hashing a config on every step would cost more than the step
         object.__setattr__(self, "_q_gyro", _q_density(self, True))
         object.__setattr__(self, "_q_free", _q_density(self, False))
+        object.__setattr__(self, "_qdt_gyro", {})   # dt -> _q_gyro * dt (see `_q_times_dt`)
+        object.__setattr__(self, "_qdt_free", {})
 
 
 def paper_config(base: OnboardConfig | None = None) -> OnboardConfig:
@@ -152,7 +154,7 @@ class NavState(NamedTuple):
     P: np.ndarray   # (9, 9)
 
     def std(self, i: int) -> float:
-        return math.sqrt(max(self.P[i, i], 0.0))
+        return math.sqrt(max(self.P.item(i, i), 0.0))
 
 
 class NavEstimate(NamedTuple):
@@ -203,6 +205,22 @@ def _q_density(cfg: OnboardConfig, has_gyro: bool) -> np.ndarray:
                     cfg.q_scale, cfg.q_current, cfg.q_current, cfg.q_bias, cfg.q_kappa])
 
 
+_QDT_CACHE_SIZE = 16
+
+
+def _q_times_dt(cfg: OnboardConfig, has_gyro: bool, dt: float) -> np.ndarray:
+    """cfg's process-noise densities times dt, remembered for the few intervals that recur
+    (the 4 Hz sensors' 0.25 s): the same product, once. Read-only: callers add it, never
+    write into it."""
+    cache = cfg._qdt_gyro if has_gyro else cfg._qdt_free
+    qdt = cache.get(dt)
+    if qdt is None:
+        qdt = (cfg._q_gyro if has_gyro else cfg._q_free) * dt
+        if len(cache) < _QDT_CACHE_SIZE:
+            cache[dt] = qdt
+    return qdt
+
+
 def predict(state: NavState, dt: float, u: Controls, cfg: OnboardConfig) -> NavState:
     """Propagate by dt (eq. 5–6 with the model of eq. 14–19 extended; see the module docstring)."""
     if dt <= 0.0:
@@ -231,9 +249,10 @@ def predict(state: NavState, dt: float, u: Controls, cfg: OnboardConfig) -> NavS
     F[E, CE] = dt
     F[PSI, RHO] = dt
     # eq. 5 with L Q L' (eq. 8): white noise on each state, plus the speed reading's noise
-    # along track (position is driven by it)
-    Pn = F @ state.P @ F.T
-    Pn += (cfg._q_gyro if u.has_gyro else cfg._q_free) * dt
+    # along track (position is driven by it). np.dot: the same BLAS dgemm calls as `@` (the
+    # same bits), without the ufunc machinery's cost per call on a 9x9
+    Pn = np.dot(np.dot(F, state.P), F.T)
+    Pn += _q_times_dt(cfg, u.has_gyro, dt)
     q_speed = (k * cfg.speed_sigma_mps) ** 2 * cfg.speed_sample_s * dt
     Pn[N, N] = Pn.item(N, N) + q_speed * c * c
     Pn[E, E] = Pn.item(E, E) + q_speed * s * s
@@ -246,9 +265,9 @@ def _scalar_update(state: NavState, h: np.ndarray | None, innovation: float, r: 
     """eq. 9–11 for one scalar measurement (`ph` = P h and `s` = h' P h + r when known)."""
     P = state.P
     if ph is None:
-        ph = P @ h
+        ph = np.dot(P, h)           # as P @ h, bit for bit (see `predict`)
     if s is None:
-        s = float(h @ ph) + r
+        s = float(np.dot(h, ph)) + r
     x = state.x + ph * (innovation / s)                     # eq. 9–10
     x[PSI] = wrap(x.item(PSI))
     # eq. 11 as P - K S K' (symmetric), in one buffer: the outer product, scaled, subtracted
@@ -274,16 +293,16 @@ def update_range(state: NavState, range_m: float, beacon_ned: tuple[float, float
     """
     vn, ve = ground_velocity(state, u)
     x = state.x
-    pred = predict_round_trip(float(x[N]) - vn * age_s, float(x[E]) - ve * age_s, depth_m,
+    pred = predict_round_trip(x.item(N) - vn * age_s, x.item(E) - ve * age_s, depth_m,
                               vn, ve, *beacon_ned,
-                              kappa=float(x[KAPPA]), sound_speed_mps=cfg.sound_speed_mps,
+                              kappa=x.item(KAPPA), sound_speed_mps=cfg.sound_speed_mps,
                               turnaround_s=cfg.turnaround_s, stamp=cfg.range_stamp,
                               travel_s=travel_s)
     h = np.array((pred.d_north, pred.d_east, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, pred.d_kappa))
-    ph = state.P @ h
+    ph = np.dot(state.P, h)         # as P @ h, bit for bit (see `predict`)
     r = (cfg.range_sigma_m + cfg.range_sigma_frac * range_m) ** 2 + beacon_sigma_m * beacon_sigma_m
     y = range_m - pred.range_m
-    hph = float(h @ ph)
+    hph = float(np.dot(h, ph))
     gate = range_gate(y, hph, r, long_sigma=cfg.range_long_sigma,
                       short_sigma=cfg.range_short_sigma,
                       cap_state_std_m=cfg.range_cap_std_m if capped else math.inf)
@@ -295,7 +314,7 @@ def update_range(state: NavState, range_m: float, beacon_ned: tuple[float, float
         # multipath cannot make a reply short: a reply this much shorter than predicted says
         # the estimate is off (an outlier taken earlier, a long gap): widen, then believe it
         state = inflate_position(state, abs(y))
-        ph = state.P @ h
+        ph = np.dot(state.P, h)
         gate = gate._replace(reason="short_inflated")
     return _scalar_update(state, h, y, r, ph), gate
 
@@ -311,11 +330,11 @@ def update_compass(state: NavState, heading_mag_rad: float, sigma_rad: float,
     r = sigma_rad * sigma_rad
     if with_bias:
         ph = P[:, PSI] + P[:, B]
-        s = float(ph[PSI] + ph[B]) + r
+        s = (ph.item(PSI) + ph.item(B)) + r
     else:  # treat b as a known constant for this reading: only psi may move
-        r += float(P[B, B])
+        r += P.item(B, B)
         ph = P[:, PSI].copy()
-        s = float(ph[PSI]) + r
+        s = ph.item(PSI) + r
     g = two_sided_gate(y, s, cfg.compass_gate_sigma) if gate else Gate(True, y / math.sqrt(s), "")
     if not g.accepted:
         return state, g
@@ -518,6 +537,15 @@ class OnboardFilter:
         track.add(t, north_m, east_m, depth_m, sigma_m)
         track.fixed = track.fixed or fixed
 
+    def place_beacons(self, t: float, placements) -> None:
+        """`process` of one "beacons" reading at t per (id, north, east, depth, sigma) in
+        `placements`, in order (the agent placing the ship's transponders from its fit),
+        without building a reading and its dict for each."""
+        for beacon, north_m, east_m, depth_m, sigma_m in placements:
+            self._catch_up(t)       # per reading, as `process` does
+            self.set_beacon(beacon, float(north_m), float(east_m), float(depth_m), t,
+                            sigma_m=float(sigma_m or 0.0))
+
     def process(self, reading: SensorReading) -> None:
         stream, row = reading
         t = float(row["t"])
@@ -563,6 +591,7 @@ class OnboardFilter:
                 plan = known[key] = _column_plan(stream, key[1])
             kind, i, a, b = plan
             plans.append((kind, cols[i], cols[a], cols[b]) if kind is not _ROW else plan)
+        window = self.cfg.ping_window_s
         p, m = 0, len(order)
         while p < m:
             k = order[p]
@@ -584,7 +613,12 @@ class OnboardFilter:
                 self._gyro_rows(tc, c1, c2, r, r + end - k)
                 continue
             t = float(tc[r])
-            self._catch_up(t)
+            # `_catch_up(t)` written out: a call per reading saved on the most frequent path
+            if self._ping and t - self._ping[0][0] > window:
+                self._flush_ping()
+            st = self.state
+            if st is not None and t > st.t:
+                self._advance(t)
             if kind is _COMPASS:
                 self._compass(t, float(c1[r]))
             elif kind is _ATTITUDE:
@@ -831,15 +865,14 @@ class OnboardFilter:
             if self._gyro_rate is not None:
                 u = u._replace(dpsi_gyro_rad=self._dpsi + self._gyro_rate * (t - self._gyro_t))
             st = predict(st, t - st.t, u, self.cfg)
-        x = st.x
-        vn, ve = ground_velocity(st, u)
-        return NavEstimate(
-            t=st.t, north_m=float(x[N]), east_m=float(x[E]), depth_m=self._depth,
-            heading_deg=math.degrees(x[PSI]) % 360.0, speed_mps=math.hypot(vn, ve),
-            water_speed_mps=float(x[K]) * u.speed_mps, current_north_mps=float(x[CN]),
-            current_east_mps=float(x[CE]), north_std_m=st.std(N), east_std_m=st.std(E),
-            heading_std_deg=math.degrees(st.std(PSI)), vel_north_mps=vn, vel_east_mps=ve,
-            speed_scale=float(x[K]), compass_bias_deg=math.degrees(x[B]), range_scale=float(x[KAPPA]), fixed=self.fixed)
+        # the state as floats once (the same doubles as its elements), then `ground_velocity`'s
+        # arithmetic on them: one conversion instead of one per field
+        n, e, psi, _, k, cn, ce, b, kappa = st.x.tolist()
+        v = k * u.speed_mps * u.cos_pitch
+        vn, ve = v * math.cos(psi) + cn, v * math.sin(psi) + ce
+        return NavEstimate(st.t, n, e, self._depth, math.degrees(psi) % 360.0, math.hypot(vn, ve),
+                           k * u.speed_mps, cn, ce, st.std(N), st.std(E), math.degrees(st.std(PSI)),
+                           vn, ve, k, math.degrees(b), kappa, self.fixed)
 
 
 # -- batch replay -------------------------------------------------------------------------------
