@@ -36,6 +36,21 @@ REPLY_TIMEOUT_S = 120.0     # one tick of four agents takes milliseconds; this m
 PROTOCOL = 5
 BUFFER_BYTES = 1 << 22      # a tick's hand-over is a few kB; larger ones go through the pipe
 _VIA_PIPE = 0               # the length word of a buffer whose message is on the pipe instead
+SPIN_S = 0.003              # how long a side polls for the other's message before it sleeps
+
+
+def _acquire(sem, spin_s: float, timeout_s: float) -> bool:
+    """Take the semaphore, polling it for up to `spin_s` before sleeping on it: a tick's wait for
+    the other process is a fraction of a millisecond, and a sleeper's wake-up costs more (the
+    scheduler often runs it on the waker's core, which then loses its turn, on cold caches)."""
+    if sem.acquire(False):
+        return True
+    clock = time.perf_counter
+    end = clock() + spin_s
+    while clock() < end:
+        if sem.acquire(False):
+            return True
+    return sem.acquire(timeout=timeout_s)
 
 
 class _RelayDriver:
@@ -109,7 +124,7 @@ def _serve(conn, agents: dict, chan: _Channel | None) -> None:
             conn.send_bytes(data)
 
     def arrived() -> bool:
-        return chan.to_child.acquire(timeout=1.0) if chan is not None else conn.poll(1.0)
+        return _acquire(chan.to_child, SPIN_S, 1.0) if chan is not None else conn.poll(1.0)
 
     try:
         clock = SimClock(min(ag.clock.now() for ag in agents.values()))
@@ -205,7 +220,7 @@ class AgentPool:
     def _reply(self):
         waited = 0.0
         chan = self._chan
-        while not (chan.to_parent.acquire(timeout=1.0) if chan is not None else self._conn.poll(1.0)):
+        while not (_acquire(chan.to_parent, SPIN_S, 1.0) if chan is not None else self._conn.poll(1.0)):
             waited += 1.0
             if not self._proc.is_alive() or waited >= REPLY_TIMEOUT_S:
                 raise RuntimeError("the dry run's agent process stopped answering "

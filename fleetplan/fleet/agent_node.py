@@ -59,16 +59,20 @@ def _peek_epoch(payload: bytes) -> str | None:
 
 
 class QueueDriver:
-    """The vehicle as the simulator presents it over Zenoh: readings in, actuators out."""
+    """The vehicle as the simulator presents it over Zenoh: readings in (the step's column
+    blocks, taken whole by the agent's filter as in the in-process run), actuators out."""
 
     def __init__(self, name: str) -> None:
         self.name = name
-        self.pending: list[SensorReading] = []
+        self.pending: list = []          # [stream, column names, columns] per stream
         self.last = Actuators()
 
-    def read(self) -> list[SensorReading]:
+    def take(self) -> list:
         out, self.pending = self.pending, []
         return out
+
+    def read(self) -> list[SensorReading]:
+        return [SensorReading(stream, row) for stream, row in lockstep.rows_of(self.take())]
 
     def command(self, actuators: Actuators) -> None:
         self.last = actuators
@@ -629,7 +633,8 @@ class AgentNode:
                                    compact_frame=frame)
             else:
                 self.tally.add("malformed", f"unknown inbox item {kind!r}", "sim", t)
-        ag.driver.pending = [SensorReading(str(s), r) for s, r in msg["readings"]]
+        cols = msg.get("columns")
+        ag.driver.pending = cols if cols is not None else lockstep.blocks_of_rows(msg["readings"])
         if self.pending_swap is not None:
             self._maybe_swap()
         if self.formation and self.state == "deployed":

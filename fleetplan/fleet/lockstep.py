@@ -1,9 +1,14 @@
 """The dry run's lockstep on the wire: one sample per tick to every agent, one small sample back from each.
 
 Each tick the simulator publishes a `fleetplan.steps/1` object on `fleetplan/<fleet>/sim/steps`
-carrying every vehicle's `fleetplan.step/1` (its readings and what reached it), and each agent
+carrying every vehicle's `fleetplan.step/2` (its readings and what reached it), and each agent
 answers on `fleetplan/<fleet>/sim/<name>/act` with its actuators (`fleetplan.act/1`), both
 tagged with the tick's number so a late answer is never taken for the next tick's.
+
+A `fleetplan.step/2` carries the readings as the world's column blocks (`columns`: [stream,
+column names, columns] per stream, as `sim_stub.world.World._take` hands them over), which the
+agent reads as the in-process run's agents do (`Agent._read_columns`); `fleetplan.step/1`
+carried them as [stream, row] pairs (`readings`), and is still read.
 
 The object is ordinary JSON, readable whole by any session on the router, with one addition
 that lets an agent read its own part without parsing the six others': `at` gives each
@@ -19,6 +24,7 @@ bundled mission, see tests/bench/bench_fleet.py).
 from __future__ import annotations
 
 import json
+import math
 
 from fleetplan.bus import messages
 from fleetplan.vehicle_io import arrival_order
@@ -105,7 +111,54 @@ def decode_step(payload: bytes, name: str) -> tuple[int, dict | None]:
         step = _loads(payload[base + a: base + b])
     except (TypeError, *_DecodeError):
         raise messages.BadMessage(f"{SCHEMA}: no readable step for '{name}' at {span!r}") from None
+    if isinstance(step, dict) and step.get("schema") == STEP:
+        return tick, checked_step(step)
     return tick, messages.validate(step, expect="fleetplan.step/1")
+
+
+STEP = "fleetplan.step/2"
+
+
+def step_message(name: str, t: float, taken: list, inbox: list, *, want_report: bool, link: bool,
+                 die: bool) -> dict:
+    """Vehicle `name`'s `fleetplan.step/2` for the tick at `t`: `taken`, its readings as
+    World._take's column blocks, go as they are (a tick's gyro rows are a few lists of floats,
+    not a dict each), with the messages that reached it (`inbox`) and the tick's orders."""
+    return {"schema": STEP, "vehicle": name, "t": t, "columns": taken, "inbox": inbox,
+            "want_report": want_report, "link": link, "die": die}
+
+
+def checked_step(step: dict) -> dict:
+    """`step` (a decoded `fleetplan.step/2`) if its fields have the shapes the agent relies on
+    (every column block [stream, names, one column per name, all of one length]), else
+    `messages.BadMessage`."""
+    t = step.get("t")
+    if not (isinstance(step.get("vehicle"), str) and isinstance(t, (int, float)) and not isinstance(t, bool)
+            and math.isfinite(t) and isinstance(step.get("inbox"), list)
+            and isinstance(step.get("columns"), list)):
+        raise messages.BadMessage(f"{STEP}: 'vehicle', 't', 'columns' and 'inbox' are needed")
+    for block in step["columns"]:
+        if not _is_block(block):
+            raise messages.BadMessage(f"{STEP}: a column block is not [stream, names, columns]")
+    return step
+
+
+def _is_block(block) -> bool:
+    if type(block) is not list or len(block) != 3:
+        return False
+    stream, names, cols = block
+    if type(stream) is not str or type(names) is not list or type(cols) is not list or len(cols) != len(names):
+        return False
+    lengths = {len(c) if type(c) is list else -1 for c in cols}      # one length, every column a list
+    return (len(lengths) == 1 and -1 not in lengths and ("t" in names or "t_received" in names)
+            and all(type(x) is str for x in names))
+
+
+def blocks_of_rows(rows: list) -> list:
+    """A `fleetplan.step/1`'s [stream, row] pairs (in order of arrival) as column blocks of
+    one row each, in the same order (arrival_order, a stable sort, keeps rows already in
+    order where they are)."""
+    return [(str(stream), tuple(row), [[v] for v in row.values()]) for stream, row in rows]
 
 
 def rows_of(taken) -> list[list]:

@@ -51,7 +51,7 @@ import zenoh
 from fleetplan.bus import keys, messages
 from fleetplan.bus.session import open_session
 from fleetplan.fleet.faults import Fault, lose_time, muted, sim_overrides
-from fleetplan.fleet.lockstep import decode_act, encode_steps, rows_of
+from fleetplan.fleet.lockstep import decode_act, encode_steps, step_message
 from fleetplan.fleet.retiming import retime_of_command
 from fleetplan.fleet.wire import dumps, payload_bytes
 from fleetplan.vehicle_io import Actuators
@@ -553,11 +553,10 @@ class SimNode:
                 if want[n]:
                     next_report[n] = link.slot_start(n, now + 0.5 * frame)
             b = time.perf_counter()
-            # the readings as rows straight from the world's columns (World._take; not through
-            # SensorReadings only to be taken apart), taken before the world steps on
-            steps = {n: {"schema": "fleetplan.step/1", "vehicle": n, "t": now,
-                         "readings": rows_of(world._take(self.drivers[n].index)), "inbox": due[n],
-                         "want_report": want[n], "link": not muted(self.faults, n, now), "die": n in dying}
+            # the readings as the world's columns (World._take), as they are, taken before the
+            # world steps on
+            steps = {n: step_message(n, now, world._take(self.drivers[n].index), due[n], want_report=want[n],
+                                     link=not muted(self.faults, n, now), die=n in dying)
                      for n in lockstep}
             e = time.perf_counter()
             prof["encode_s"] += e - b
