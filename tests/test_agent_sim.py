@@ -51,3 +51,16 @@ def test_agent_runs_its_lane_beneath_the_ship_and_covers_the_grid():
     # and it passed the gate near its planned time (LaneRun times the run-in)
     helm = result.agents["auv1"].helm
     assert abs(helm.bb.num("LANE_GATE_ERROR")) < 3.0
+
+
+def test_the_controllers_lead_the_state_by_the_actuation_delay_and_keep_depth_tighter():
+    # dry runs move the actuators one control period after the readings (World.latency_s);
+    # acting on the state one period ahead keeps the depth loop's margin (eq. 1)
+    from fleetplan.agent.agent import AgentConfig
+
+    plan = short_plan(1)
+    led = summarise(dry_run(plan, seed=5))["vehicles"]["auv1"]["depth_error_m"]["max"]
+    lagging = summarise(dry_run(plan, seed=5, agent_config=AgentConfig(actuation_delay_s=0.0)))
+    late = lagging["vehicles"]["auv1"]["depth_error_m"]["max"]
+    print(f"depth error max: led {led:.3f} m, lagging {late:.3f} m")
+    assert led < 0.25 and led < late

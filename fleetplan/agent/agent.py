@@ -40,6 +40,10 @@ HELM_LOG_COLUMNS = ("t", "leg", "course_deg", "heading_cmd_deg", "speed_cmd_mps"
 class AgentConfig:
     helm_hz: float = 2.0
     control_hz: float = 4.0              # the sensors' rate (compass, depth, attitude, speed: 4 Hz)
+    # the controllers act on the state this far ahead: a command computed from readings up to
+    # t moves the actuators one control period later (compute, then the servos); None: one
+    # control period (as sim_stub's dry runs model it, `World.latency_s`)
+    actuation_delay_s: float | None = None
     nav_log_hz: float = 2.0
     depth: DepthGains = field(default_factory=DepthGains)
     heading: HeadingGains = field(default_factory=HeadingGains)
@@ -208,6 +212,9 @@ class Agent:
         self._depth_m = 0.0
         self._pitch = 0.0
         self._yaw_rate = 0.0
+        self._pitch_rate = 0.0
+        d = self.cfg.actuation_delay_s
+        self._delay_s = 1.0 / self.cfg.control_hz if d is None else float(d)
         self._dstate = DepthState()
         self._sstate = SpeedState()
         self._desired: tuple[float, float, float] | None = None   # course deg, speed, depth
@@ -262,6 +269,7 @@ class Agent:
                 row = reading.row
                 imu(float(row["t"]), row)
                 self._yaw_rate = row["wz"]
+                self._pitch_rate = row.get("wy", 0.0)
                 continue
             if stream == "ship":
                 self._on_ship(reading.row)
@@ -304,6 +312,7 @@ class Agent:
                 r = k - first[b]
                 if stream == "imu":
                     self._yaw_rate = cols[names.index("wz")][r]
+                    self._pitch_rate = cols[names.index("wy")][r] if "wy" in names else 0.0
                 elif stream == "depth":
                     self._depth_m = cols[names.index("depth_m")][r]
                 else:
@@ -431,10 +440,14 @@ class Agent:
             crab = max(-math.radians(cfg.max_crab_deg), min(math.radians(cfg.max_crab_deg), math.asin(s)))
             heading_ref -= crab
         self._heading_cmd = math.degrees(heading_ref) % 360.0
-        rudder = heading_control(cfg.heading, heading_ref, math.radians(est.heading_deg),
-                                 self._yaw_rate)                       # eq. 2
-        elevator, self._dstate = depth_control(cfg.depth, self._dstate, depth_ref, self._depth_m,
-                                               self._pitch, dt)        # eq. 1
+        # eq. 1-2 on the state when the command will act (`actuation_delay_s` on): heading and
+        # pitch run on at their gyro rates, depth at -u sin(pitch)
+        lead = self._delay_s
+        heading = math.radians(est.heading_deg) + self._yaw_rate * lead
+        pitch = self._pitch + self._pitch_rate * lead
+        depth = self._depth_m - water * math.sin(self._pitch) * lead
+        rudder = heading_control(cfg.heading, heading_ref, heading, self._yaw_rate)   # eq. 2
+        elevator, self._dstate = depth_control(cfg.depth, self._dstate, depth_ref, depth, pitch, dt)   # eq. 1
         measured = water if water > 0.05 else None
         rpm, self._sstate = speed_control(cfg.rpm_fit, cfg.speed, self._sstate, speed_ref, measured, dt)
         self._command(Actuators(rpm=rpm, rudder_rad=rudder, elevator_rad=elevator))
