@@ -126,11 +126,12 @@ WORKERS_ENV = "FLEETPLAN_AGENT_WORKERS"     # 1 or 2: overrides `default_workers
 
 def default_workers(n_agents: int) -> int:
     """Processes to step the agents in by default: $FLEETPLAN_AGENT_WORKERS if set, else two
-    when the machine has a core to spare (two or more cores, and the last minute's load average
-    leaves one free), else one. The results are the same either way (`workers`); only the
-    wall time differs. With commands acting one control period on (`World.latency_s`), the
-    world's step runs in the first process while the second steps its agents; on a busy
-    machine the second process's wake-ups (8 a simulated second) cost more than they save.
+    on two or more cores unless the last minute's load average is over twice their number,
+    else one. The results are the same either way (`workers`); only the wall time differs.
+    With commands acting one control period on (`World.latency_s`), the world's step runs in
+    the first process while the second steps its agents: on this project's 2-core machine two
+    processes flew the bundled mission 1.4-1.7x faster than one at load 1-2.6, still 1.59x at
+    6.6, and lost at 7-9 (the second process's wake-ups, 8 a simulated second, wait for a core).
     `python tests/bench/bench_dryrun.py --speed-only --repeat 3` measures both."""
     import os
 
@@ -142,10 +143,12 @@ def default_workers(n_agents: int) -> int:
             from fleetplan.errors import UserError
             raise UserError(f"{WORKERS_ENV} must be a whole number of processes (1 or 2), not {env!r}",
                             key=WORKERS_ENV) from None
-    return 2 if n_agents >= 2 and _spare_cores() >= 1.0 else 1
+    cores, load = _cores_and_load()
+    return 2 if n_agents >= 2 and cores >= 2 and load < 2.0 * cores else 1
 
 
-def _spare_cores() -> float:
+def _cores_and_load() -> tuple[int, float]:
+    """This process's cores and the last minute's load average (inf where it is unknown)."""
     import os
 
     try:
@@ -155,8 +158,8 @@ def _spare_cores() -> float:
     try:
         load = os.getloadavg()[0]
     except OSError:
-        return 0.0
-    return cores - 1 - load         # this process's own core taken
+        load = float("inf")
+    return cores, load
 
 
 WORLD_COST_AGENTS = 3.0   # the world's step costs about as much as this many agents' (bundled mission)

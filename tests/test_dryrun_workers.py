@@ -52,12 +52,14 @@ def test_agents_returned_from_the_second_process_drive_their_vehicles_again():
         assert agent.clock.now() == two.world.t
 
 
-def test_two_processes_are_the_default_only_with_a_core_to_spare(monkeypatch):
+def test_two_processes_are_the_default_on_two_cores_unless_the_machine_is_overloaded(monkeypatch):
     monkeypatch.delenv(WORKERS_ENV, raising=False)
-    monkeypatch.setattr(dryrun_module, "_spare_cores", lambda: 0.4)
+    monkeypatch.setattr(dryrun_module, "_cores_and_load", lambda: (2, 4.5))
     assert default_workers(7) == 1
     assert dry_run(short_plan(3), seed=0, t_stop=20.0).profile["agent_workers"] == 1
-    monkeypatch.setattr(dryrun_module, "_spare_cores", lambda: 1.2)
+    monkeypatch.setattr(dryrun_module, "_cores_and_load", lambda: (1, 0.0))
+    assert default_workers(7) == 1
+    monkeypatch.setattr(dryrun_module, "_cores_and_load", lambda: (2, 1.2))
     assert default_workers(7) == 2 and default_workers(1) == 1
 
 

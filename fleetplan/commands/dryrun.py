@@ -36,8 +36,8 @@ def register(subparsers) -> None:
     p.add_argument("--no-picture", dest="picture", action="store_false", help="skip run.png")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="processes to step the agents in (1 or 2; the same results either way); "
-                        "default: $FLEETPLAN_AGENT_WORKERS, else 2 when the machine has a core to "
-                        "spare (load average), else 1")
+                        "default: $FLEETPLAN_AGENT_WORKERS, else 2 on two or more cores unless the "
+                        "load average is over twice their number, else 1")
     # the fleet over Zenoh (fleetplan.fleet): separate processes on loopback, in lockstep
     p.add_argument("--transport", choices=("inproc", "zenoh"), default="inproc",
                    help="zenoh: simulator, one agent process per vehicle and the dispatcher over Zenoh")

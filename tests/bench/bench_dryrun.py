@@ -50,12 +50,14 @@ TARGETS = {"nav_30s_m": 1.0, "nav_2s_m": 0.5, "cross_track_mean_m": 0.5, "cross_
            "depth_m": 1.0, "coverage": 0.95, "x_real_time": 200.0}
 
 
-def agg(values) -> dict:
+def agg(values, higher_is_better: bool = False) -> dict:
+    """Median, worst and best over seeds (worst: the largest error, or the smallest share)."""
     v = np.asarray([x for x in values if x is not None], float)
     if not len(v):
         return {"median": None, "worst": None, "per_seed": []}
-    return {"median": round(float(np.median(v)), 4), "worst": round(float(v.max()), 4),
-            "best": round(float(v.min()), 4), "per_seed": [round(float(x), 4) for x in v]}
+    lo, hi = round(float(v.min()), 4), round(float(v.max()), 4)
+    return {"median": round(float(np.median(v)), 4), "worst": lo if higher_is_better else hi,
+            "best": hi if higher_is_better else lo, "per_seed": [round(float(x), 4) for x in v]}
 
 
 def bayview(seeds: int, laps: int) -> dict:
@@ -112,9 +114,9 @@ def bundled(seeds: int, workdir: Path, intervals=(2.0, 30.0)) -> dict:
                          "profile": s["profile_s"], "sim_s": s["sim_s"], "wall_s": s["wall_s"], "cpu_s": cpu})
         col = lambda k: [row[k] for row in rows]   # noqa: E731
         out[f"ranges_every_{interval:g}s"] = {
-            "coverage": agg(col("coverage")), "nav_error_mean_m": agg(col("nav")),
+            "coverage": agg(col("coverage"), True), "nav_error_mean_m": agg(col("nav")),
             "nav_error_p95_m": agg(col("nav_p95")), "cross_track_mean_m": agg(col("cross")),
-            "cross_track_p95_m": agg(col("cross_p95")), "cross_track_within_1m": agg(col("within_1m")),
+            "cross_track_p95_m": agg(col("cross_p95")), "cross_track_within_1m": agg(col("within_1m"), True),
             "depth_error_max_m": agg(col("depth_max")), "x_real_time_wall": agg(col("x_wall")),
             "x_real_time_cpu": agg(col("x_cpu")), "x_real_time_critical_path": agg(col("x_crit")),
             "missions_complete": col("complete"),
@@ -276,7 +278,7 @@ def main(argv=None) -> int:
               f"true track from path mean {v['true_track_from_path_mean_m']['median']} m (paper 1.95 m)")
     res["bundled"] = bundled(seeds, work, (2.0,) if args.quick else (2.0, 30.0))
     for k, v in res["bundled"].items():
-        print(f"bundled, {k}: coverage median {v['coverage']['median']} (worst {v['coverage']['best']}); "
+        print(f"bundled, {k}: coverage median {v['coverage']['median']} (worst {v['coverage']['worst']}); "
               f"nav mean {v['nav_error_mean_m']['median']} m (worst {v['nav_error_mean_m']['worst']}); "
               f"cross-track mean {v['cross_track_mean_m']['median']} m (worst {v['cross_track_mean_m']['worst']}), "
               f"within 1 m {v['cross_track_within_1m']['median']}; depth error max {v['depth_error_max_m']['worst']} m; "
@@ -290,9 +292,9 @@ def main(argv=None) -> int:
         "bundled_nav_30s": (res["bundled"].get("ranges_every_30s", {}).get("nav_error_mean_m", {})
                             .get("worst", 1e9) or 1e9) <= TARGETS["nav_30s_m"],
         "cross_track_mean": b2["cross_track_mean_m"]["worst"] <= TARGETS["cross_track_mean_m"],
-        "cross_track_within_1m": b2["cross_track_within_1m"]["best"] >= TARGETS["cross_track_within_1m"],
+        "cross_track_within_1m": b2["cross_track_within_1m"]["worst"] >= TARGETS["cross_track_within_1m"],
         "depth": b2["depth_error_max_m"]["worst"] <= TARGETS["depth_m"],
-        "coverage": b2["coverage"]["best"] >= TARGETS["coverage"],
+        "coverage": b2["coverage"]["worst"] >= TARGETS["coverage"],
         # one process per CPU second, or two by their critical path (what two idle cores
         # take); the wall clock of this shared machine is reported beside it
         "speed": max(sp["one_process"]["x_cpu"] or 0,
