@@ -9,7 +9,8 @@ arrived are handed to their agents, each agent takes its readings and runs whate
 tick (its dynamics step). The agents' commands act one control period after the readings they
 answer (`World.latency_s`: a real vehicle's computation and actuation delay), so the world's
 step to the next tick needs none of this tick's commands: with agents in a second process
-(`workers=2`) it runs while they compute, and the numbers stay those of one process. The agents see only `fleetplan.vehicle_io` drivers and the clock.
+(`workers=2`) it runs while they compute, and the numbers stay those of one process. The
+agents see only `fleetplan.vehicle_io` drivers and the clock.
 Vehicles' nav reports to each other go through sim_stub's acoustic link model (TDMA slots,
 loss with range, sound-speed delay): a report reaches a neighbour late or not at all. The
 ship's reports and the transponders reach the vehicles the same way, inside the world.
@@ -18,6 +19,7 @@ ship's reports and the transponders reach the vehicles the same way, inside the 
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -133,8 +135,6 @@ def default_workers(n_agents: int) -> int:
     processes flew the bundled mission 1.4-1.7x faster than one at load 1-2.6, still 1.59x at
     6.6, and lost at 7-9 (the second process's wake-ups, 8 a simulated second, wait for a core).
     `python tests/bench/bench_dryrun.py --speed-only --repeat 3` measures both."""
-    import os
-
     env = os.environ.get(WORKERS_ENV, "").strip()
     if env:
         try:
@@ -149,8 +149,6 @@ def default_workers(n_agents: int) -> int:
 
 def _cores_and_load() -> tuple[int, float]:
     """This process's cores and the last minute's load average (inf where it is unknown)."""
-    import os
-
     try:
         cores = len(os.sched_getaffinity(0))
     except AttributeError:          # not on Linux
@@ -188,7 +186,6 @@ def _fly(result: DryRunResult, clock: SimClock, tick_s: float, t_stop: float, pr
     frame = link.cfg["slot_s"] * len(link.nodes)
     next_report = {n: link.slot_start(n, world.t) for n in names}
     inbox: list[tuple[float, str, SensorReading]] = []
-    msgs = result.messages
     workers = default_workers(len(names)) if workers is None else int(workers)
     remote = set(remote_agents(names, workers))
     index = {n: world.names.index(n) for n in remote}

@@ -45,6 +45,19 @@ def arrival_order(blocks) -> tuple[list[int], list[int], list[int]]:
     return sorted(range(len(keys)), key=keys.__getitem__), owner, first
 
 
+def readings_from(blocks) -> list[SensorReading]:
+    """Column blocks [(stream, column names, columns)] as one SensorReading per row, in order
+    of arrival (`arrival_order`: a message carries its send time `t` and its arrival
+    `t_received`): what a driver's `read` gives when its readings come as columns."""
+    out: list[SensorReading] = []
+    for stream, names, cols in blocks:
+        names = tuple(names)
+        out += [SensorReading(stream, dict(zip(names, vals))) for vals in zip(*cols)]
+    if len(out) < 2:
+        return out
+    return [out[k] for k in arrival_order(blocks)[0]]
+
+
 @dataclass(frozen=True)
 class Actuators:
     rpm: float = 0.0

@@ -28,7 +28,7 @@ from fleetplan.errors import UserError
 from fleetplan.geodesy import Origin, ned_to_geodetic
 from fleetplan.geomag import earth_field_ned
 from fleetplan.plan import parse_epoch
-from fleetplan.vehicle_io import Actuators, SensorReading, arrival_order
+from fleetplan.vehicle_io import Actuators, SensorReading, readings_from
 from fleetplan.vlog import VehicleLog, write_vlog
 from sim_stub import acoustics, sensors
 from sim_stub.acoustic_link import AcousticLink
@@ -626,7 +626,7 @@ class World:
         cfg = self.cfg["ranging"]
         if cfg["mode"] == "off" or not self.beacons:
             return
-        n, nb = len(self.names), len(self.beacons)
+        nb = len(self.beacons)
         interval = cfg["interval_s"]
         one_way = cfg["mode"] == "one_way"
         pings = self._pings(t_a, t_b, interval, one_way)      # (t0, vehicle), each to every transponder
@@ -895,17 +895,6 @@ class World:
             write_csv(run_dir / "ship_truth.csv", self.ship_table(true=True))
         for name in self.names:
             write_vlog(run_dir / "vehicles" / name, self.vehicle_log(name))
-
-
-def readings_from(taken: list[tuple[str, tuple, list]]) -> list[SensorReading]:
-    """`World._take`'s columns as one SensorReading per row, in order of arrival (a message
-    carries its send time `t` and its arrival `t_received`)."""
-    out: list[SensorReading] = []
-    for stream, names, cols_l in taken:
-        out += [SensorReading(stream, dict(zip(names, vals))) for vals in zip(*cols_l)]
-    if len(out) < 2:
-        return out
-    return [out[k] for k in arrival_order(taken)[0]]
 
 
 def first_order_filter(e: np.ndarray, a: float, z: np.ndarray, block: int = 64) -> tuple[np.ndarray, np.ndarray]:

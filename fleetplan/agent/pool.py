@@ -30,7 +30,7 @@ import time
 import traceback
 
 from fleetplan.clock import SimClock
-from fleetplan.vehicle_io import Actuators
+from fleetplan.vehicle_io import Actuators, readings_from
 
 REPLY_TIMEOUT_S = 120.0     # one tick of four agents takes milliseconds; this means the child is stuck
 PROTOCOL = 5
@@ -63,7 +63,6 @@ class _RelayDriver:
         self.commands: list = []
 
     def read(self) -> list:
-        from sim_stub.world import readings_from
         out, self.pending = self.pending, []
         return readings_from(out)
 

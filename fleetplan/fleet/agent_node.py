@@ -41,7 +41,7 @@ from fleetplan.fleet import collab, compact, hold, lockstep
 from fleetplan.fleet.plan_doc import plan_from_doc
 from fleetplan.fleet.retiming import apply_retime, retime_updates
 from fleetplan.fleet.wire import Tally, dumps, parse, payload_bytes
-from fleetplan.vehicle_io import Actuators, SensorReading
+from fleetplan.vehicle_io import Actuators, SensorReading, readings_from
 
 NAV_PERIOD_S = 1.0
 STATUS_PERIOD_S = 10.0
@@ -72,7 +72,7 @@ class QueueDriver:
         return out
 
     def read(self) -> list[SensorReading]:
-        return [SensorReading(stream, row) for stream, row in lockstep.rows_of(self.take())]
+        return readings_from(self.take())
 
     def command(self, actuators: Actuators) -> None:
         self.last = actuators

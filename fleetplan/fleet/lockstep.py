@@ -27,7 +27,7 @@ import json
 import math
 
 from fleetplan.bus import messages
-from fleetplan.vehicle_io import arrival_order
+from fleetplan.vehicle_io import readings_from
 
 try:        # the same JSON, ~8x faster to write and ~4x to read: a tick's readings are mostly floats
     import msgspec
@@ -162,18 +162,10 @@ def blocks_of_rows(rows: list) -> list:
 
 
 def rows_of(taken) -> list[list]:
-    """sim_stub's World._take columns ([stream, column names, columns] per stream) as a step's
-    `readings`: [stream, row] pairs in order of arrival (by `t_received`, else `t`; a stable
-    sort, rows of one time in the order of their streams), exactly the order in which
-    sim_stub.world.readings_from hands them to the in-process run's agents, without making
-    the SensorReadings this process would only take apart again."""
-    out: list[list] = []
-    for stream, names, cols in taken:
-        names = tuple(names)
-        out += [[stream, dict(zip(names, vals))] for vals in zip(*cols)]
-    if len(out) < 2:
-        return out
-    return [out[k] for k in arrival_order(taken)[0]]
+    """Column blocks ([stream, column names, columns] per stream, as World._take gives them)
+    as a `fleetplan.step/1`'s `readings`: [stream, row] pairs in order of arrival, the order
+    of `fleetplan.vehicle_io.readings_from`."""
+    return [[r.stream, r.row] for r in readings_from(taken)]
 
 
 def encode_act(act: dict) -> bytes:

@@ -7,13 +7,14 @@ Its session is a router listening on the endpoint named (the one listener of a d
 and dispatcher connect to it, and so can an operator's console). Lockstep, so results do not
 depend on machine load: each tick one sample (`fleetplan/<fleet>/sim/steps`, `fleetplan.steps/1`,
 see fleetplan.fleet.lockstep) reaches every live agent with, for each vehicle, all its readings
-of the tick and the messages that reached it (`fleetplan.step/1`); each agent answers for itself
-with its actuators (`fleetplan.act/1` on `.../sim/<name>/act`). Commands act one control period
-after the readings they answer (`World.latency_s`, as in the in-process run), so the world steps
-to the next tick while the agents compute, and waits for every answer before stepping again. Every `sync_s` of sim time the dispatcher
-is asked too (`fleetplan/<fleet>/dispatcher/tick`, with the ship's reports) — while the agents
-step, when nothing it sends can arrive within the tick — and answers with the commands it sent,
-which enter the link at that sim time.
+of the tick as the world's column blocks and the messages that reached it (`fleetplan.step/2`);
+each agent answers for itself with its actuators (`fleetplan.act/1` on `.../sim/<name>/act`).
+Commands act one control period after the readings they answer (`World.latency_s`, as in the
+in-process run), so the world steps to the next tick while the agents compute, and waits for
+every answer before stepping again. Every `sync_s` of sim time the dispatcher is asked too
+(`fleetplan/<fleet>/dispatcher/tick`, with the ship's reports) — while the agents step, when
+nothing it sends can arrive within the tick — and answers with the commands it sent, which
+enter the link at that sim time.
 
 The simulator is the ship's modem: commands published to a vehicle or the fleet are carried to
 each vehicle through sim_stub's acoustic link model (TDMA slots, bytes per slot, loss with range,
