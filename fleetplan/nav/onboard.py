@@ -573,7 +573,7 @@ class OnboardFilter:
     def process_columns(self, blocks, arrival: tuple | None = None) -> None:
         """`process` every row of `blocks` in order of arrival, without building a reading (a
         SensorReading and its dict) per row: the same arithmetic in the same order as `process`
-        on each of `sim_stub.world.readings_from(blocks)`.
+        on each of `fleetplan.vehicle_io.readings_from(blocks)`.
 
         `blocks`: [(stream, column names, columns)], several streams over one stretch of time
         as `sim_stub.world.World._take` hands them over; `arrival`: their `arrival_order`
