@@ -9,8 +9,10 @@ arrived are handed to their agents, each agent takes its readings and runs whate
 tick (its dynamics step). The agents' commands act one control period after the readings they
 answer (`World.latency_s`: a real vehicle's computation and actuation delay), so the world's
 step to the next tick needs none of this tick's commands: with agents in a second process
-(`workers=2`) it runs while they compute, and the numbers stay those of one process. The
-agents see only `fleetplan.vehicle_io` drivers and the clock.
+(`workers=2`) the second process steps each tick while the first finishes the tick before and
+steps its own agents and the world (`_Flight`), and the numbers stay those of one process. The
+run ends one tick after every mission is complete. The agents see only `fleetplan.vehicle_io`
+drivers and the clock.
 Vehicles' nav reports to each other go through sim_stub's acoustic link model (TDMA slots,
 loss with range, sound-speed delay): a report reaches a neighbour late or not at all. The
 ship's reports and the transponders reach the vehicles the same way, inside the world.
@@ -176,39 +178,29 @@ def remote_agents(names: list[str], workers: int) -> list[str]:
 
 def _fly(result: DryRunResult, clock: SimClock, tick_s: float, t_stop: float, progress,
          workers: int | None = None) -> None:
-    """The lockstep loop of the module doc. `workers` = 2 steps about half the agents in a
-    second process (`fleetplan.agent.pool`), in lockstep: the same numbers, on two cores."""
+    """The lockstep loop of the module doc (`_Flight`). `workers` = 2 steps the later agents in a
+    second process (`fleetplan.agent.pool`), a tick ahead of the first's bookkeeping: the same
+    numbers, on two cores."""
     from fleetplan.agent.pool import AgentPool
 
     world, agents = result.world, result.agents
     names = list(agents)
-    link = world.link
-    frame = link.cfg["slot_s"] * len(link.nodes)
-    next_report = {n: link.slot_start(n, world.t) for n in names}
-    inbox: list[tuple[float, str, SensorReading]] = []
     workers = default_workers(len(names)) if workers is None else int(workers)
-    remote = set(remote_agents(names, workers))
-    index = {n: world.names.index(n) for n in remote}
-    order = [agents[n] for n in names if n not in remote]
-    done = {n: agents[n].done for n in names}
-    reports: dict = {}
+    remote = remote_agents(names, workers)
     wall0 = time.perf_counter()
     cpu0 = time.process_time()
-    t_sim = t_agents = 0.0
     worker: dict = {}
-    crit = {"local_s": 0.0, "overlap_s": 0.0}
-    pool = AgentPool(agents, sorted(remote, key=names.index)) if remote else None
+    pool = AgentPool(agents, remote) if remote else None
+    flight = _Flight(result, clock, tick_s, pool)
     try:
-        t_sim, t_agents = _fly_loop(result, clock, tick_s, t_stop, progress, pool, remote, index, order,
-                                    done, reports, next_report, inbox, frame, crit)
+        flight.fly(t_stop, progress)
         if pool is not None:
             back = pool.close()
-            cpu_parent = time.process_time() - cpu0
-            # what the run takes on two otherwise idle cores: the parent's CPU with each tick's
-            # agent phase counted as the longer of the two processes' (load-independent; it
-            # leaves out the wake-ups' latency: `worker` send_s, wait_s, child_idle_s show it)
-            worker = {**pool.stats(), "local_agents_cpu_s": round(crit["local_s"], 3),
-                      "critical_path_cpu_s": round(cpu_parent - crit["local_s"] + crit["overlap_s"], 3)}
+            # what the run takes on two otherwise idle cores: each tick the longer of the
+            # parent's round and the child's tick (CPU, load-independent; it leaves out the
+            # wake-ups' latency: `worker` wait_s and child_idle_s show it)
+            worker = {**pool.stats(), "critical_path_cpu_s": round(flight.critical_cpu_s, 3),
+                      "ticks_waiting_for_reports": flight.waited}
             pool = None
             for n, ag in back.items():
                 ag.driver, ag.clock = agents[n].driver, clock
@@ -223,88 +215,214 @@ def _fly(result: DryRunResult, clock: SimClock, tick_s: float, t_stop: float, pr
     result.sim_s = world.t - result.t_start
     # both processes' CPU: x_real_time_cpu stays "simulated seconds per CPU second spent"
     result.cpu_s = time.process_time() - cpu0 + worker.get("cpu_s", 0.0)
-    result.profile = {"world_s": t_sim, "agents_s": t_agents, "tick_s": tick_s,
+    result.profile = {"world_s": flight.world_s, "agents_s": flight.agents_s, "tick_s": tick_s,
                       "agent_workers": 2 if remote else 1, "remote_agents": sorted(remote),
                       "worker": worker}
 
 
-def _fly_loop(result, clock, tick_s, t_stop, progress, pool, remote, index, order, done, reports,
-              next_report, inbox, frame, crit) -> tuple[float, float]:
-    world, agents = result.world, result.agents
-    names = list(agents)
-    link = world.link
-    msgs = result.messages
-    t_sim = t_agents = 0.0
-    rnames = pool.remote if pool is not None else []      # the child's agents, by position
-    rindex = [index[n] for n in rnames]
-    rpos = {n: k for k, n in enumerate(rnames)}
-    rdrivers = [agents[n].driver for n in rnames]
-    world.latency_s = tick_s
-    while world.t < t_stop - 1e-9:
-        now = world.t
-        clock.advance_to(now)
-        remote_inbox: dict = {}
-        if inbox:
-            due = [m for m in inbox if m[0] <= now]
-            if due:
-                inbox[:] = [m for m in inbox if m[0] > now]
-                for _, dst, reading in due:
-                    if dst in remote:
-                        remote_inbox.setdefault(dst, []).append(reading)
-                    else:
-                        agents[dst].receive(reading)
-                    msgs["delivered"] += 1
-        a = time.perf_counter()
+class _Flight:
+    """The dry run's loop, one tick at a time, in one process or two with the same numbers.
+
+    A tick at t: the last tick's reports go out over the link (`_close_tick`), messages due
+    at t reach their agents, each agent steps, and the world steps on to the next tick (its
+    commands act one control period on, `World.latency_s`, so the world's step needs none of
+    this tick's). The run ends one tick after the first at which every mission is complete.
+
+    With a second process (`pool`), its agents' tick t+1 is handed over as soon as the world
+    has stepped to t+1, while this process still has tick t's reports to send and its own
+    agents to step: the child never waits for that bookkeeping, and the parent takes the
+    child's answer to tick t only at the start of tick t+1, when the world's next step needs
+    its commands. What a remote agent could miss that way, a report of tick t arriving by
+    t+1 (the radio at the surface, or TDMA slots shorter than a tick), is handed over before
+    it steps (`AgentPool.add_inbox`): those ticks wait, the others overlap.
+    """
+
+    def __init__(self, result: DryRunResult, clock: SimClock, tick_s: float, pool) -> None:
+        self.result, self.world, self.agents = result, result.world, result.agents
+        self.clock, self.tick_s, self.pool = clock, tick_s, pool
+        self.names = list(self.agents)
+        self.link = self.world.link
+        self.frame = self.link.cfg["slot_s"] * len(self.link.nodes)
+        self.next_report = {n: self.link.slot_start(n, self.world.t) for n in self.names}
+        self.inbox: list[tuple[float, str, SensorReading]] = []    # (arrives, to, message) in order sent
+        self.done = {n: self.agents[n].done for n in self.names}
+        self.reports: dict = {}           # the last tick's reports, of those due
+        self.remote = list(pool.remote) if pool is not None else []
+        self.rpos = {n: k for k, n in enumerate(self.remote)}
+        self.rindex = [self.world.names.index(n) for n in self.remote]
+        self.rdrivers = [self.agents[n].driver for n in self.remote]
+        self.local = [self.agents[n] for n in self.names if n not in self.rpos]
+        self.more = False                 # the tick in the child's hands waits for `add_inbox`
+        self.waited = 0                   # ticks the child had to wait for the last one's reports
+        self.world_s = self.agents_s = self.critical_cpu_s = 0.0
+
+    def fly(self, t_stop: float, progress) -> None:
+        world, pool, clock = self.world, self.pool, self.clock
+        world.latency_s = self.tick_s
+        if world.t >= t_stop - 1e-9:
+            return
+        due = self._due_reports(world.t)
         if pool is not None:
-            pool.start_tick(now, [world._take(i) for i in rindex],
-                            [(rpos[n], r) for n, r in remote_inbox.items()] if remote_inbox else None,
-                            {k for k, n in enumerate(rnames) if now >= next_report[n]})
-        c_local = time.process_time() if pool is not None else 0.0
-        for ag in order:
-            ag.step()
-            done[ag.name] = ag.done
-        b = time.perf_counter()
-        # the agents' commands act one control period on (`World.latency_s`): the world's step
-        # to the next tick needs none of them, so it runs while the second process steps its
-        # agents (the same numbers as one process, where it runs after them)
-        world.step(tick_s)
-        c = time.perf_counter()
-        t_sim += c - b
+            self._hand_over(world.t, due, None)
+        prev = None             # the tick flown last: (its time, its due reports)
+        last = False
+        perf, cpu = time.perf_counter, time.process_time
+        c_round = cpu()
+        while True:
+            now = world.t
+            clock.advance_to(now)
+            if prev is not None:
+                a = perf()
+                self._close_tick(prev, now)
+                if pool is not None:
+                    c = cpu()
+                    self.critical_cpu_s += max(c - c_round, pool.last_tick_cpu_s)
+                    c_round = c
+                self.agents_s += perf() - a
+                last = all(self.done.values())      # every mission complete: one tick more
+            self._deliver(now)
+            a = perf()
+            for ag in self.local:
+                ag.step()
+                name = ag.name
+                self.done[name] = ag.done
+                if name in due:
+                    self.reports[name] = ag.report()
+            b = perf()
+            world.step(self.tick_s)
+            self.world_s += perf() - b
+            self.agents_s += b - a
+            prev = (now, due)
+            if progress is not None:
+                progress.update(now - self.result.t_start, f"t = {now:7.0f} s")
+            if last or world.t >= t_stop - 1e-9:
+                break
+            due = self._due_reports(world.t)
+            if pool is not None:
+                self._hand_over(world.t, due, prev)
+        a = perf()
+        self._close_tick(prev, None)
         if pool is not None:
-            c_local = time.process_time() - c_local
-            replies = pool.finish_tick()
-            crit["local_s"] += c_local
-            crit["overlap_s"] += max(c_local, pool.last_tick_cpu_s)
-            for n, drv, (commands, is_done, rep) in zip(rnames, rdrivers, replies):
+            self.critical_cpu_s += max(cpu() - c_round, pool.last_tick_cpu_s)
+        self.agents_s += perf() - a
+
+    def _due_reports(self, t: float) -> frozenset:
+        """The vehicles whose nav report is due at tick t (each then waits for its next slot)."""
+        due = []
+        for src in self.names:
+            if t >= self.next_report[src]:
+                self.next_report[src] = self.link.slot_start(src, t + 0.5 * self.frame)
+                due.append(src)
+        return frozenset(due)
+
+    def _hand_over(self, t: float, due: frozenset, prev) -> None:
+        """The child's tick at t: its agents' readings, the messages due to them, their due
+        reports; `more` when a report of the tick before (`prev`, not yet sent) may reach one of
+        them by t."""
+        inbox = self._take_remote(t)
+        self.more = prev is not None and self._may_arrive_by(prev[0], t, prev[1])
+        self.waited += self.more
+        self.pool.start_tick(t, [self.world._take(i) for i in self.rindex], inbox,
+                             {self.rpos[n] for n in due if n in self.rpos}, self.more)
+
+    def _close_tick(self, prev, now: float | None) -> None:
+        """The end of the tick at prev[0]: the child's answers (its commands act from that tick
+        plus the latency), then every report of the tick, in the vehicles' order."""
+        t, due = prev
+        if self.pool is not None:
+            replies = self.pool.finish_tick()
+            for n, drv, (commands, is_done, rep) in zip(self.remote, self.rdrivers, replies):
                 for act in commands:
-                    drv.command(act, now)
-                done[n] = is_done
-                reports[n] = rep
-        t_agents += (b - a) + (time.perf_counter() - c)
-        all_done = all(done.values())
+                    drv.command(act, t)
+                self.done[n] = is_done
+                if n in due:
+                    self.reports[n] = rep
+        sent = self._send_reports(t, due)
+        if self.pool is None or now is None:
+            return
+        if self.more:
+            self.more = False
+            self.pool.add_inbox(self._take_remote(now))
+        elif any(when <= now and dst in self.rpos for when, dst, _ in sent):
+            raise RuntimeError(f"dry run: a report of t = {t:.3f} s reached a remote agent by "
+                               f"t = {now:.3f} s unannounced (the link is faster than _may_arrive_by allows)")
+
+    def _send_reports(self, t: float, due: frozenset) -> list:
+        msgs, link, names, done, inbox = self.result.messages, self.link, self.names, self.done, self.inbox
+        sent = []
+        at: dict = {}          # the vehicles' true positions at t, each looked up once (`link.send`'s)
         for src in names:
-            if now < next_report[src]:
+            if src not in due:
                 continue
-            next_report[src] = link.slot_start(src, now + 0.5 * frame)
-            rep = reports.pop(src, None) if src in remote else agents[src].report()
+            rep = self.reports.pop(src, None)
             if rep is None or done[src]:
                 continue
+            if not at:
+                at = {n: self.world.position(n, t) for n in names}
             row = {"t": rep["t"], "name": src, "north_m": rep["north"], "east_m": rep["east"],
                    "depth_m": rep["depth"], "heading_deg": rep["heading_deg"], "speed_mps": rep["speed"]}
             for dst in names:
                 if dst == src:
                     continue
                 msgs["sent"] += 1
-                when = link.send(REPORT_BYTES, src, dst, now)
+                when = link.deliver(REPORT_BYTES, src, dst, t, at[src], at[dst])
                 if when is None:
                     msgs["lost"] += 1
                     continue
-                inbox.append((when, dst, SensorReading("node_report", row)))
-        if progress is not None:
-            progress.update(now - result.t_start, f"t = {now:7.0f} s")
-        if all_done:
-            break
-    return t_sim, t_agents
+                item = (when, dst, SensorReading("node_report", row))
+                inbox.append(item)
+                sent.append(item)
+        return sent
+
+    def _may_arrive_by(self, t: float, t_next: float, due: frozenset) -> bool:
+        """Whether a report sent at t by one of `due` may reach a remote agent by t_next: the
+        link's own bounds (a TDMA message takes at least a slot; the radio, between two nodes at
+        the surface, its latency), on the positions it will use."""
+        if not due:
+            return False
+        cfg, gap = self.link.cfg, t_next - t + 1e-9
+        if cfg["slot_s"] <= gap:
+            return True
+        if cfg["radio_latency_s"] > gap:
+            return False
+        from sim_stub.acoustic_link import SURFACE_DEPTH_M
+
+        at = self.world.position
+        up = {n for n in self.names if (n in due or n in self.rpos) and at(n, t)[2] < SURFACE_DEPTH_M}
+        return any(src in up and any(d in up and d != src for d in self.rpos) for src in due)
+
+    def _take_remote(self, t: float) -> list | None:
+        """The messages due by t to the child's agents, out of the inbox: [(position, [messages])]."""
+        if not self.inbox or not self.rpos:
+            return None
+        out: dict[str, list] = {}
+        keep = []
+        for item in self.inbox:
+            if item[0] <= t and item[1] in self.rpos:
+                out.setdefault(item[1], []).append(item[2])
+            else:
+                keep.append(item)
+        if not out:
+            return None
+        self.inbox = keep
+        self.result.messages["delivered"] += sum(len(v) for v in out.values())
+        return [(self.rpos[n], v) for n, v in out.items()]
+
+    def _deliver(self, now: float) -> None:
+        """Messages due by now to this process's agents (the child's were handed over)."""
+        inbox = self.inbox
+        if not inbox:
+            return
+        due = [m for m in inbox if m[0] <= now]
+        if not due:
+            return
+        self.inbox = [m for m in inbox if m[0] > now]
+        msgs = self.result.messages
+        for _, dst, reading in due:
+            if dst in self.rpos:
+                raise RuntimeError(f"dry run: a message to {dst} (a remote agent) was not handed over")
+            self.agents[dst].receive(reading)
+            msgs["delivered"] += 1
 
 
 # -- the paper's navigation course -------------------------------------------------------------------

@@ -39,6 +39,9 @@ def test_agents_in_a_second_process_fly_exactly_as_in_one():
             assert np.array_equal(helm1[col], helm2[col], equal_nan=True), (name, col)
         assert (ev1, done1, stats1) == (ev2, done2, stats2)
     assert one.messages == two.messages
+    # the vehicles start at the surface, where a report goes by radio within a tick: those ticks
+    # were handed over waiting for the last tick's reports (the child a tick ahead otherwise)
+    assert two.profile["worker"]["ticks_waiting_for_reports"] > 0
     for name in one.world.names:
         t1, t2 = one.world.stream(name, "truth"), two.world.stream(name, "truth")
         assert np.array_equal(t1["north_m"], t2["north_m"]) and np.array_equal(t1["east_m"], t2["east_m"])
@@ -140,3 +143,68 @@ def test_an_agent_failing_in_the_second_process_raises_in_the_first_with_its_tra
             pool.finish_tick()
     finally:
         pool.terminate()
+
+
+@pytest.mark.parametrize("start", ["fork, a buffer too small for some ticks", "spawn, the pipe only"])
+def test_a_tick_handed_over_before_the_last_is_answered_is_answered_after_it(monkeypatch, start):
+    monkeypatch.setattr(pool_module, "BUFFER_BYTES", 256)
+    if start.startswith("spawn"):
+        monkeypatch.setattr(pool_module, "_context", lambda: multiprocessing.get_context("spawn"))
+    pool = AgentPool({"a": _EchoAgent("a")}, ["a"])
+    try:
+        pool.start_tick(0.25, [_block(3)], None, set())
+        for tick, n in enumerate((5000, 2, 4000, 1), start=2):      # always one tick ahead
+            pool.start_tick(0.25 * tick, [_block(n)], None, set())
+            (cmd, _, _), = pool.finish_tick()
+            assert cmd[0].rudder_rad == 0.25 * (tick - 1)
+        (cmd, _, _), = pool.finish_tick()
+        assert cmd == [Actuators(1.0, 0.25 * 5, 0.0)]
+        pool.close()
+    finally:
+        pool.terminate()
+
+
+def test_a_tick_that_waits_for_more_messages_delivers_them_after_the_first_and_then_steps():
+    a = _EchoAgent("a")
+    pool = AgentPool({"a": a}, ["a"])
+    try:
+        pool.start_tick(0.25, [_block(1)], [(0, ["first"])], set(), more=True)
+        pool.add_inbox([(0, ["second", "third"])])
+        (cmd, _, _), = pool.finish_tick()
+        assert cmd == [Actuators(1.0, 0.25, 3.0)]         # all three messages in before the step
+        back = pool.close()
+    finally:
+        pool.terminate()
+    assert back["a"].got == ["first", "second", "third"]
+
+
+def test_the_pool_refuses_a_third_tick_in_hand_more_messages_unasked_and_closing_early():
+    pool = AgentPool({"a": _EchoAgent("a")}, ["a"])
+    try:
+        with pytest.raises(RuntimeError, match="add_inbox without"):
+            pool.add_inbox([(0, ["x"])])
+        pool.start_tick(0.25, [_block(1)], None, set())
+        pool.start_tick(0.5, [_block(1)], None, set())
+        with pytest.raises(RuntimeError, match="third tick"):
+            pool.start_tick(0.75, [_block(1)], None, set())
+        with pytest.raises(RuntimeError, match="still in hand"):
+            pool.close()
+        pool.finish_tick()
+        pool.finish_tick()
+        with pytest.raises(RuntimeError, match="without a tick"):
+            pool.finish_tick()
+        pool.close()
+    finally:
+        pool.terminate()
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_the_run_ends_one_tick_after_the_last_mission_is_complete(workers):
+    # the second process is a tick ahead: the tick after the last completion is flown either way
+    plan = short_plan(3)
+    r = dry_run(plan, seed=0, workers=workers)
+    tick = r.profile["tick_s"]
+    completed = [t for a in r.agents.values() for t, what in a.events if what == "mission complete"]
+    assert len(completed) == 3
+    # that tick, the next, and the world's step past it (the world's steps carry a remainder)
+    assert 2 * tick - r.world.dt <= r.t_end - max(completed) <= 2 * tick + r.world.dt

@@ -6,6 +6,12 @@
     out = pool.finish_tick()                            # [(commands, done, report)] in `remote` order
     agents = pool.close()                               # the child's agents back (logs, filter, helm)
 
+Up to two ticks may be in hand at once: the next tick can be handed over before the last one's
+answer is taken (`fleetplan.dryrun` hands tick k+1 over as soon as the world has stepped to it,
+while the child is still on tick k). A tick handed over with `more=True` waits in the child for
+`add_inbox` (messages that can only be known once the previous tick's answer is in) before its
+agents step.
+
 Lockstep keeps a run exact: each remote agent sees what it would see in one process (the same
 readings, messages and clock, in the same order), and its commands reach the world before the
 world's next step, so the numbers do not depend on the machine's load or on where an agent ran.
@@ -79,13 +85,16 @@ class _ColumnRelayDriver(_RelayDriver):
 
 
 class _Channel:
-    """One shared buffer each way and a semaphore per direction: a message is its length word
-    and its pickle; length `_VIA_PIPE` says it went through the pipe."""
+    """Two shared buffers each way, used in turn, and a semaphore per direction: a message is its
+    length word and its pickle; length `_VIA_PIPE` says it went through the pipe. Two, because
+    a side may write its next message before the other has read the last (one tick handed over
+    ahead, `AgentPool`); never a third, so the buffer written is always one already read."""
 
     def __init__(self, ctx) -> None:
         self.to_child, self.to_parent = ctx.Semaphore(0), ctx.Semaphore(0)
-        self.down = mmap.mmap(-1, BUFFER_BYTES)     # anonymous: shared with the forked child
-        self.up = mmap.mmap(-1, BUFFER_BYTES)
+        # anonymous: shared with the forked child
+        self.down = (mmap.mmap(-1, BUFFER_BYTES), mmap.mmap(-1, BUFFER_BYTES))
+        self.up = (mmap.mmap(-1, BUFFER_BYTES), mmap.mmap(-1, BUFFER_BYTES))
 
     @staticmethod
     def put(buf: mmap.mmap, data: bytes) -> bool:
@@ -103,8 +112,8 @@ class _Channel:
         return None if n == _VIA_PIPE else buf[8:8 + n]
 
     def close(self) -> None:
-        self.down.close()
-        self.up.close()
+        for buf in self.down + self.up:
+            buf.close()
 
 
 def _serve(conn, agents: dict, chan: _Channel | None) -> None:
@@ -113,10 +122,12 @@ def _serve(conn, agents: dict, chan: _Channel | None) -> None:
     loads, dumps = pickle.loads, pickle.dumps
     parent = os.getppid()
     idle_s = 0.0
+    seq = {"in": 0, "out": 0}       # messages read and written: which buffer is next
 
     def reply(msg) -> None:
         data = dumps(msg, PROTOCOL)
-        on_pipe = chan is None or not chan.put(chan.up, data)
+        on_pipe = chan is None or not chan.put(chan.up[seq["out"] & 1], data)
+        seq["out"] += 1
         if chan is not None:
             chan.to_parent.release()
         if on_pipe:     # after the release: the parent reads it while it is being written
@@ -140,14 +151,20 @@ def _serve(conn, agents: dict, chan: _Channel | None) -> None:
                     return          # the parent is gone: nobody to answer
             c0 = cpu()
             idle_s += perf() - w
-            data = chan.get(chan.down) if chan is not None else None
+            data = chan.get(chan.down[seq["in"] & 1]) if chan is not None else None
+            seq["in"] += 1
             msg = loads(data if data is not None else conn.recv_bytes())
             if msg is None:
                 for ag in agents.values():
                     ag.driver = ag.clock = None
                 reply(("agents", (agents, cpu() - cpu0, idle_s)))
                 return
-            now, taken, inbox, due = msg
+            now, taken, inbox, due, more = msg
+            if more:        # `add_inbox`: always by the pipe, after the tick it completes
+                w = perf()
+                later = loads(conn.recv_bytes())
+                idle_s += perf() - w
+                inbox = list(inbox or []) + list(later or [])
             clock.advance_to(now)
             if inbox:
                 for k, readings in inbox:
@@ -197,24 +214,43 @@ class AgentPool:
         self.last_tick_cpu_s = 0.0
         self.child_cpu_s = None     # the child's CPU time, known after close()
         self.child_idle_s = None    # the child's time waiting for the parent, known after close()
+        self._sent = self._read = 0     # messages written and answers read: which buffer is next
+        self._in_hand = 0               # ticks handed over and not yet answered
+        self._wants_more = False        # the last tick handed over waits for `add_inbox`
 
     def _send(self, msg) -> None:
         data = pickle.dumps(msg, PROTOCOL)
         self.bytes_sent += len(data)
         chan = self._chan
-        on_pipe = chan is None or not chan.put(chan.down, data)
+        on_pipe = chan is None or not chan.put(chan.down[self._sent & 1], data)
+        self._sent += 1
         if chan is not None:
             chan.to_child.release()
         if on_pipe:
             self._conn.send_bytes(data)
 
-    def start_tick(self, now: float, taken: list, inbox: list | None, due: set) -> None:
+    def start_tick(self, now: float, taken: list, inbox: list | None, due: set, more: bool = False) -> None:
         """Hand over one tick: per remote agent (in `remote` order) its readings (World._take
         columns); the messages that reached them, [(position in `remote`, [readings])] or None;
-        the positions whose report is due."""
+        the positions whose report is due. `more`: the child waits for `add_inbox` before
+        stepping it. At most two ticks in hand (the last one's answer not yet taken)."""
+        if self._in_hand >= 2:
+            raise RuntimeError("AgentPool: a third tick handed over before the first was answered")
+        if self._wants_more:
+            raise RuntimeError("AgentPool: the last tick still waits for add_inbox")
         t = time.perf_counter()
-        self._send((now, taken, inbox, due))
+        self._send((now, taken, inbox, due, bool(more)))
+        self._in_hand += 1
+        self._wants_more = bool(more)
         self.send_s += time.perf_counter() - t
+
+    def add_inbox(self, inbox: list | None) -> None:
+        """The rest of the last tick's messages (as `start_tick`'s `inbox`), for a tick handed
+        over with `more=True`: the child delivers them after the first ones, then steps."""
+        if not self._wants_more:
+            raise RuntimeError("AgentPool: add_inbox without a tick that waits for it")
+        self._wants_more = False
+        self._conn.send_bytes(pickle.dumps(inbox or None, PROTOCOL))
 
     def _reply(self):
         waited = 0.0
@@ -225,7 +261,8 @@ class AgentPool:
                 raise RuntimeError("the dry run's agent process stopped answering "
                                    f"(exit code {self._proc.exitcode})")
         t = time.perf_counter()
-        data = chan.get(chan.up) if chan is not None else None
+        data = chan.get(chan.up[self._read & 1]) if chan is not None else None
+        self._read += 1
         msg = pickle.loads(data if data is not None else self._conn.recv_bytes())
         self.recv_s += time.perf_counter() - t
         if msg[0] == "error":
@@ -235,8 +272,11 @@ class AgentPool:
     def finish_tick(self) -> list:
         """[(commands sent to its driver this tick, as Actuators; done; report or None)] per
         remote agent, in `remote` order."""
+        if not self._in_hand:
+            raise RuntimeError("AgentPool: finish_tick without a tick in hand")
         t = time.perf_counter()
         _, out, self.last_tick_cpu_s = self._reply()
+        self._in_hand -= 1
         self.wait_s += time.perf_counter() - t
         self.tick_cpu_s += self.last_tick_cpu_s
         self.ticks += 1
@@ -252,7 +292,10 @@ class AgentPool:
         return {k: round(v, 3) if isinstance(v, float) else v for k, v in out.items()}
 
     def close(self) -> dict:
-        """Stop the child; returns its agents (driver and clock unset: the caller reattaches)."""
+        """Stop the child; returns its agents (driver and clock unset: the caller reattaches).
+        Every tick handed over must have been answered (`finish_tick`) first."""
+        if self._in_hand or self._wants_more:
+            raise RuntimeError("AgentPool: closed with a tick still in hand")
         self._send(None)
         _, (agents, self.child_cpu_s, self.child_idle_s) = self._reply()
         self._proc.join(timeout=30)

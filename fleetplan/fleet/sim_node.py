@@ -479,6 +479,7 @@ class SimNode:
         active = list(self.names)
         done = {n: False for n in self.names}
         pending_sync = None
+        finishing = False
         wall0 = time.perf_counter()
         cpu0 = time.process_time()
         prof = {"world_s": 0.0, "lockstep_s": 0.0, "encode_s": 0.0, "wait_s": 0.0, "ticks": 0, "mavlink_step_s": 0.0, "mavlink_sync_s": 0.0}
@@ -600,8 +601,11 @@ class SimNode:
                 self._await_loss_seen(dying, now, timeout_s=10.0 if dying & set(self.mav) else 3.0)
             if self.progress is not None:
                 self.progress.update(now - t_start, f"t = {now:7.0f} s")
-            if active and all(done[n] for n in active):
+            if finishing:
                 break
+            # as the in-process dry run (`fleetplan.dryrun._Flight`): one tick past the first at
+            # which every mission is complete, so both end on the same tick
+            finishing = bool(active) and all(done[n] for n in active)
         world.flush()
         wall_s = time.perf_counter() - wall0
         cpu_s = time.process_time() - cpu0

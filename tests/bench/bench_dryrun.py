@@ -12,9 +12,9 @@
 3. Speed of the bundled dry run (target >= 200x real time on 2 cores), seed 0, in one run:
    one process (the default) and the agents in two (`workers=2`, `fleetplan.agent.pool`), each as
    simulated seconds per wall second, per CPU second (both processes' CPU) and per
-   critical-path CPU second (the parent's CPU with each tick's agent phase counted as the
-   longer of the two processes': the wall time on two otherwise idle cores, independent of the
-   machine's load); `--baseline REV` adds the code of git revision REV (e.g. the commit before
+   critical-path CPU second (each tick counted as the longer of the parent's round and the
+   child's tick, in CPU: about the wall time on two otherwise idle cores, less sensitive to
+   the machine's load); `--baseline REV` adds the code of git revision REV (e.g. the commit before
    a change) measured in the same run, for a ratio; `--repeat N` flies one and two processes
    alternately N times each and keeps medians and every run with its load (the hand-over's
    own timings beside each two-process run); and the whole `fleetplan dryrun` command
