@@ -387,9 +387,12 @@ class _Flight:
             return False
         from sim_stub.acoustic_link import SURFACE_DEPTH_M
 
-        at = self.world.position
-        up = {n for n in self.names if (n in due or n in self.rpos) and at(n, t)[2] < SURFACE_DEPTH_M}
-        return any(src in up and any(d in up and d != src for d in self.rpos) for src in due)
+        def up(n: str) -> bool:
+            return self.world.position(n, t)[2] < SURFACE_DEPTH_M
+
+        # the senders first: under way, none of them is at the surface, and no receiver is looked up
+        senders = [n for n in due if up(n)]
+        return bool(senders) and any(up(d) and (d not in senders or len(senders) > 1) for d in self.rpos)
 
     def _take_remote(self, t: float) -> list | None:
         """The messages due by t to the child's agents, out of the inbox: [(position, [messages])]."""

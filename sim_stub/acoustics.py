@@ -43,6 +43,17 @@ def solve_replies(t0: np.ndarray, p0: np.ndarray, beacon_at: Callable[[np.ndarra
 
     `beacon_at(t)` and `vehicle_at(t)` give (M,3) positions at times (M,).
     """
+    t2, b2, t3 = reply_departure(t0, p0, beacon_at, c, turnaround_s, one_way)
+    t3 = reply_arrival(t2, b2, t3, vehicle_at, c)
+    return t2, t3, reply_path(t0, t2, t3, c, turnaround_s, one_way)
+
+
+def reply_departure(t0: np.ndarray, p0: np.ndarray, beacon_at: Callable[[np.ndarray], np.ndarray],
+                    c: float, turnaround_s: float, one_way: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The first half of `solve_replies`: t2 (reply leaves), the transponder there then (M,3)
+    and a first guess of t3 (the vehicle still at p0). It needs the transponder's motion and
+    the vehicle at t0 only, so it is known from the ping on; what follows needs the vehicle's
+    track up to the reply."""
     if one_way:
         t2 = t0
     else:
@@ -51,11 +62,21 @@ def solve_replies(t0: np.ndarray, p0: np.ndarray, beacon_at: Callable[[np.ndarra
         t1 = t0 + _dist(beacon_at(t1), p0) / c
         t2 = t1 + turnaround_s
     b2 = beacon_at(t2)
-    t3 = t2 + _dist(b2, p0) / c
+    return t2, b2, t2 + _dist(b2, p0) / c
+
+
+def reply_arrival(t2: np.ndarray, b2: np.ndarray, t3: np.ndarray,
+                  vehicle_at: Callable[[np.ndarray], np.ndarray], c: float) -> np.ndarray:
+    """t3 refined from its first guess: the reply leaving b2 at t2 meets the moving vehicle."""
     for _ in range(2):
         t3 = t2 + _dist(vehicle_at(t3), b2) / c
-    path = (t3 - t2) * c if one_way else 0.5 * ((t3 - t2) + (t2 - turnaround_s - t0)) * c
-    return t2, t3, path
+    return t3
+
+
+def reply_path(t0: np.ndarray, t2: np.ndarray, t3: np.ndarray, c: float, turnaround_s: float,
+               one_way: bool) -> np.ndarray:
+    """The mean one-way path of a reply (round trip: of the two legs)."""
+    return (t3 - t2) * c if one_way else 0.5 * ((t3 - t2) + (t2 - turnaround_s - t0)) * c
 
 
 def corrupt(true_path_m: np.ndarray, travel_s: np.ndarray, sin_elev: np.ndarray, cfg: dict,

@@ -21,10 +21,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fleetplan.attitude import body_to_ned
+from fleetplan.attitude import body_to_ned, body_to_ned_trig
 from fleetplan.errors import UserError
 
 MU0_4PI_NT = 100.0   # mu0/(4 pi) in nT * m^3 / (A m^2)
+BUFFERED_PAIRS = 2000  # from this many point-dipole pairs on, `_dipole_sum` works in buffers
 
 
 def dipole_field_nt(points: np.ndarray, sources: np.ndarray, moments: np.ndarray) -> np.ndarray:
@@ -38,15 +39,45 @@ def dipole_field_nt(points: np.ndarray, sources: np.ndarray, moments: np.ndarray
 
 
 def _dipole_sum(rx, ry, rz, mx, my, mz) -> np.ndarray:
-    r2 = np.maximum(rx * rx + ry * ry + rz * rz, 0.01)   # a sensor never sits inside a dipole
-    inv_r2 = 1.0 / r2
-    inv_r3 = inv_r2 * np.sqrt(inv_r2)
-    k = 3.0 * (mx * rx + my * ry + mz * rz) * inv_r2
+    """Sum over axis 1 of the dipole fields (nT) for offsets r and moments m, each (M, K).
+
+    Worked in four buffers (out=) rather than a fresh (M, K) array per operation: a 50 Hz
+    block has ~10^5 point-dipole pairs, and each new temporary costs its page faults. The
+    operations and their order are those of the formula written out:
+        r2 = max(rx*rx + ry*ry + rz*rz, 0.01); k = 3 (mx*rx + my*ry + mz*rz) / r2
+        b = sum over the dipoles of (k r - m) / r2^1.5, where 1 / r2^1.5 = (1/r2) sqrt(1/r2)
+    """
+    shape = np.broadcast(rx, ry, rz, mx, my, mz).shape
     add = np.add.reduce      # .sum(axis=1) without its Python wrapper; columns filled in place of column_stack
-    b = np.empty((len(rx), 3))
-    b[:, 0] = add((k * rx - mx) * inv_r3, axis=1)
-    b[:, 1] = add((k * ry - my) * inv_r3, axis=1)
-    b[:, 2] = add((k * rz - mz) * inv_r3, axis=1)
+    b = np.empty((shape[0], 3))
+    if shape[0] * shape[-1] < BUFFERED_PAIRS:
+        # a compass sample's few points: fewer numpy calls beat fewer temporaries
+        r2 = np.maximum(rx * rx + ry * ry + rz * rz, 0.01)
+        inv_r2 = 1.0 / r2
+        inv_r3 = inv_r2 * np.sqrt(inv_r2)
+        k = 3.0 * (mx * rx + my * ry + mz * rz) * inv_r2
+        b[:, 0] = add((k * rx - mx) * inv_r3, axis=1)
+        b[:, 1] = add((k * ry - my) * inv_r3, axis=1)
+        b[:, 2] = add((k * rz - mz) * inv_r3, axis=1)
+        return MU0_4PI_NT * b
+    inv_r2, inv_r3, k, tmp = (np.empty(shape) for _ in range(4))
+    mul = np.multiply
+    r2 = mul(rx, rx, out=inv_r2)
+    r2 += mul(ry, ry, out=tmp)
+    r2 += mul(rz, rz, out=tmp)
+    np.maximum(r2, 0.01, out=r2)             # a sensor never sits inside a dipole
+    np.divide(1.0, r2, out=inv_r2)
+    mul(inv_r2, np.sqrt(inv_r2, out=inv_r3), out=inv_r3)
+    mul(mx, rx, out=k)
+    k += mul(my, ry, out=tmp)
+    k += mul(mz, rz, out=tmp)
+    mul(3.0, k, out=k)
+    k *= inv_r2
+    for c, (r, m) in enumerate(((rx, mx), (ry, my), (rz, mz))):
+        mul(k, r, out=tmp)
+        tmp -= m
+        tmp *= inv_r3
+        b[:, c] = add(tmp, axis=1)
     return MU0_4PI_NT * b
 
 
@@ -60,6 +91,12 @@ def rot_z(heading_rad: np.ndarray) -> np.ndarray:
 def rot_body_to_ned(roll, pitch, yaw) -> np.ndarray:
     """(M,3,3) ZYX Euler rotation body -> NED (eq. 26's R_a)."""
     return body_to_ned(roll, pitch, yaw)
+
+
+def rot_body_to_ned_trig(roll, pitch, yaw) -> tuple[np.ndarray, tuple]:
+    """`rot_body_to_ned` with the (sin, cos) of roll and pitch it computed: the IMU needs them
+    again for its body rates (`vehicle.body_rates_trig`)."""
+    return body_to_ned_trig(roll, pitch, yaw)
 
 
 def ned_to_body(roll, pitch, yaw, v: np.ndarray) -> np.ndarray:

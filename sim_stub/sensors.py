@@ -23,7 +23,14 @@ import numpy as np
 
 from sim_stub.vehicle import G
 
+try:   # np.einsum without its dispatch and argument wrapper (what it calls when optimize is off)
+    from numpy._core.multiarray import c_einsum as _einsum
+except ImportError:  # pragma: no cover - another numpy layout
+    _einsum = np.einsum
+
 EARTH_RATE = 7.2921159e-5   # rad/s
+GRAVITY_NED = np.array([0.0, 0.0, G])   # made once, not at every block (read only)
+GRAVITY_NED.flags.writeable = False
 _EARTH_RATE_NED: dict = {}   # latitude (rad) -> the Earth's rotation in NED, rad/s (the same every IMU block)
 
 
@@ -64,8 +71,8 @@ def compass_deg(yaw, b_local_ned, vi, err: VehicleErrors, noise_deg, rng) -> np.
 
 def specific_force(acc_ned: np.ndarray, r_b2n: np.ndarray) -> np.ndarray:
     """(M,3) body specific force: what accelerometers measure (gravity as an upward push)."""
-    f_ned = acc_ned - np.array([0.0, 0.0, G])
-    return np.einsum("mji,mj->mi", r_b2n, f_ned)
+    f_ned = acc_ned - GRAVITY_NED
+    return _einsum("mji,mj->mi", r_b2n, f_ned)
 
 
 def attitude_deg(f_body, vi, err: VehicleErrors, noise_deg, rng):
@@ -92,7 +99,7 @@ def imu(f_body, rates_body, r_b2n, lat_rad, vi, err: VehicleErrors, cfg: dict, r
     if earth is None:
         earth = _EARTH_RATE_NED[lat_rad] = EARTH_RATE * np.array([np.cos(lat_rad), 0.0, -np.sin(lat_rad)])
         earth.flags.writeable = False
-    w = rates_body + np.einsum("mji,j->mi", r_b2n, earth) + err.gyro_bias[vi]
+    w = rates_body + _einsum("mji,j->mi", r_b2n, earth) + err.gyro_bias[vi]
     w = w + np.radians(cfg["gyro_noise_dps"]) * rng.standard_normal((m, 3))
     a = f_body + err.accel_bias[vi] + cfg["accel_noise_ug"] * 1e-6 * G * rng.standard_normal((m, 3))
     return a, w

@@ -10,6 +10,7 @@ is the truth plus noise; vehicles and logs only ever see the report.
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,6 +21,9 @@ try:   # np.interp's own compiled core: the same numbers without the wrapper's p
     from numpy._core.multiarray import interp as _interp   # (the world asks thousands of times)
 except ImportError:  # pragma: no cover - another numpy layout
     _interp = np.interp
+
+
+FEW_TIMES = 4     # up to this many times, `Ship.state` works in floats (`Ship.states_of`)
 
 
 @dataclass(frozen=True)
@@ -54,6 +58,11 @@ class Ship:
         # what `state` reads at every call, gathered once (the world asks ~4 times per tick)
         object.__setattr__(self, "_rate", 1.0 + self.speed_error)
         object.__setattr__(self, "_xy", (tr.t, tr.north, tr.east, self._h_unwrapped))
+        # `states_of` (plain floats) covers a ship on its track without lateness or wander, on
+        # strictly increasing times (where bisect finds the knot np.interp's search finds)
+        plain = (not self.lateness and not self.wander_m and not self.heading_wobble_deg and len(tr.t) >= 2
+                 and bool(np.all(np.diff(np.asarray(tr.t, float)) > 0.0)))
+        object.__setattr__(self, "_lists", tuple(np.asarray(a, float).tolist() for a in self._xy) if plain else None)
 
     def _end_velocity(self, end: int) -> tuple[float, float]:
         """(v_north, v_east) the ship keeps beyond one end of its track: along the end's heading
@@ -84,6 +93,10 @@ class Ship:
         """True (north, east, heading_rad) of the reference point at times t."""
         if type(t) is not np.ndarray or t.dtype != np.float64 or t.ndim != 1:
             t = np.atleast_1d(np.asarray(t, float))
+        if 0 < len(t) <= FEW_TIMES and self._lists is not None:
+            # a few times (a report, a compass sample, a message's end): plain floats, the same numbers
+            n, e, h = self.states_of(t.tolist())
+            return np.array(n), np.array(e), np.array(h)
         t_first, t_last = self._span
         tau = self._track_time(t) if self.lateness else t_first + (t - t_first) * self._rate
         tt, tn, te, th = self._xy
@@ -109,6 +122,39 @@ class Ship:
                                                           + 0.4 * np.sin(2.3 * w * t + self.phases[3]))
         return n, e, h
 
+    @property
+    def has_plain_states(self) -> bool:
+        """Whether `states_of` applies (no lateness, wander or heading wobble)."""
+        return self._lists is not None
+
+    def states_of(self, ts: list[float]) -> tuple[list[float], list[float], list[float]]:
+        """`state(np.array(ts))` as lists of floats, for a ship with `has_plain_states`: the same
+        IEEE operations in the same order, element by element (np.interp's formula and its
+        special cases included), without a dozen numpy calls on a three-element array; the
+        world's ranging asks this for the ship's transponders at every ping."""
+        tt, tn, te, th = self._lists
+        t_first, t_last = tt[0], tt[-1]      # floats: numpy scalars would make every step a numpy call
+        rate = self._rate
+        ns, es, hs, before, after = [], [], [], [], []
+        for t in ts:
+            b = t - t_first
+            tau = t_first + b * rate
+            n, e, h = _interp3(tau, tt, tn, te, th)
+            ns.append(n), es.append(e), hs.append(h), before.append(b), after.append(tau - t_last)
+        # as `state`: the whole batch moves on when any of it is beyond an end (min/max of a
+        # batch with a NaN in it is NaN, which compares false)
+        if min(before) < 0.0 and not any(b != b for b in before):
+            vn, ve = self._ends[0]
+            dts = [b if b < 0.0 else 0.0 for b in before]
+            ns = [n + dt * vn for n, dt in zip(ns, dts)]
+            es = [e + dt * ve for e, dt in zip(es, dts)]
+        if max(after) > 0.0 and not any(a != a for a in after):
+            vn, ve = self._ends[1]
+            dts = [a if a > 0.0 else 0.0 for a in after]
+            ns = [n + dt * vn for n, dt in zip(ns, dts)]
+            es = [e + dt * ve for e, dt in zip(es, dts)]
+        return ns, es, hs
+
     def speed_mps(self, t) -> np.ndarray:
         """True speed over ground at times t (central difference over 1 s)."""
         t = np.atleast_1d(np.asarray(t, float))
@@ -127,6 +173,35 @@ class Ship:
     @property
     def t_span(self) -> tuple[float, float]:
         return float(self.track.t[0]), float(self.track.t[-1])
+
+
+def _interp3(x: float, xp: list, f1: list, f2: list, f3: list) -> tuple[float, float, float]:
+    """np.interp(x, xp, f) for three f on the same strictly increasing xp, as numpy's compiled
+    loop computes it: ends held, a knot's own value at a knot, else slope * (x - xp[j]) + f[j]
+    (from the right-hand knot if that is NaN, f[j] if both are NaN and f[j] == f[j+1])."""
+    last = len(xp) - 1
+    if x != x:
+        return x, x, x
+    if x > xp[last]:
+        return f1[last], f2[last], f3[last]
+    if x < xp[0]:
+        return f1[0], f2[0], f3[0]
+    j = bisect_right(xp, x) - 1
+    if j == last or xp[j] == x:
+        return f1[j], f2[j], f3[j]
+    x0, x1 = xp[j], xp[j + 1]
+    span = x1 - x0
+    out = []
+    for f in (f1, f2, f3):
+        y0, y1 = f[j], f[j + 1]
+        slope = (y1 - y0) / span
+        v = slope * (x - x0) + y0
+        if v != v:
+            v = slope * (x - x1) + y1
+            if v != v and y0 == y1:
+                v = y0
+        out.append(v)
+    return out[0], out[1], out[2]
 
 
 def straight_track(north0: float, east0: float, heading_deg: float, speed_mps: float,

@@ -204,6 +204,10 @@ def _clamp(v: float, limit: float) -> float:
 
 def body_rates(roll, pitch, droll, dpitch, dyaw):
     """Body angular rates (p, q, r) from Euler rates: the inverse of eq. 24."""
-    sf, cf = np.sin(roll), np.cos(roll)
-    st, ct = np.sin(pitch), np.cos(pitch)
+    return body_rates_trig((np.sin(roll), np.cos(roll), np.sin(pitch), np.cos(pitch)), droll, dpitch, dyaw)
+
+
+def body_rates_trig(trig, droll, dpitch, dyaw):
+    """`body_rates` from (sin roll, cos roll, sin pitch, cos pitch) already at hand."""
+    sf, cf, st, ct = trig
     return droll - st * dyaw, cf * dpitch + sf * ct * dyaw, -sf * dpitch + cf * ct * dyaw

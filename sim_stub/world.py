@@ -35,11 +35,11 @@ from sim_stub.acoustic_link import AcousticLink
 from sim_stub.config import load_ship_model, load_sim_config, load_vehicle_params
 from sim_stub.current import Current
 from sim_stub.magnetics import (EarthField, ShipMagnet, VehicleMagnet, fluxgate_decimate, ned_to_body,
-                                pilings_from_config, rot_body_to_ned)
+                                pilings_from_config, rot_body_to_ned_trig)
 from sim_stub.ship import Lateness, Ship, _interp
 from sim_stub.vehicle import (H_AD, H_AE, H_AN, H_CE, H_CN, H_D, H_DPITCH, H_DROLL, H_DYAW, H_E,
                               H_N, H_PITCH, H_ROLL, H_RPM, H_U, H_VD, H_VE, H_VN, H_YAW, AuvParams,
-                              Fleet, body_rates)
+                              Fleet, body_rates_trig)
 
 MAG_ROWS = (H_N, H_E, H_D, H_ROLL, H_PITCH, H_YAW, H_RPM)          # what the fluxgate needs
 IMU_ROWS = (H_ROLL, H_PITCH, H_YAW, H_DROLL, H_DPITCH, H_DYAW, H_AN, H_AE, H_AD)
@@ -48,6 +48,11 @@ CLOSING_MPS = 10.0     # vehicle and ship approach each other no faster than thi
 ROW_INDEX: dict[tuple, np.ndarray] = {}   # rows tuple -> (1, R) index array for `World._interp`
 NO_TIMES = np.zeros(0)                    # `World._times` when no sample falls in the interval (read only)
 NO_TIMES.flags.writeable = False
+# columns of `World.pending` (a ping's reply per row) after t0, vehicle, beacon, solve-no-earlier:
+# what the ping fixes (`World._depart`): the vehicle at t0, when and where the reply leaves, t3 guessed
+P_P0, P_T2, P_B2, P_T3 = slice(4, 7), 7, slice(8, 11), 11
+PEND_COLS = 12
+NED_COLS = np.array([H_N, H_E, H_D])     # rows of north, east, depth in the state history
 KEEP_S = 30.0          # recent states kept for interpolation (longest acoustic round trip + margin)
 
 
@@ -171,7 +176,8 @@ class World:
         self.latency_s = 0.0
         self._held: list[tuple[float, int, Actuators]] = []     # (acts from, vehicle, actuators)
         self._next_act = np.inf
-        self.pending = np.zeros((0, 4))
+        self.pending = np.zeros((0, PEND_COLS))
+        self._placer_all = None                # `_beacon_placer` of every transponder, made once
         self._next_ping = [-math.inf] * n      # per vehicle: no ping of its before this time (`_ranging`)
         self._last_path = np.full((n, len(beacons)), np.nan)     # the last solved path per (vehicle, transponder)
         self._last_path_t = np.full((n, len(beacons)), np.nan)
@@ -443,21 +449,19 @@ class World:
         T, X = self._arrays()
         chunk = self.cfg["world"]["chunk_s"]
         cache: dict = {}
-        for stream in self.SENSOR_STREAMS:
-            t_a = self.t_done_s[stream]
-            if t_b <= t_a or not (force or stream in self.deliver or t_b - t_a >= chunk - 1e-9):
+        done = self.t_done_s
+        for stream, delivered, rate, rows, sample in self._stream_table():
+            t_a = done[stream]
+            if t_b <= t_a or not (force or delivered or t_b - t_a >= chunk - 1e-9):
                 continue
-            rate = self.cfg["world"]["truth_rate_hz"] if stream == "truth_full" else \
-                self.cfg["magnetometer" if stream == "mag" else stream]["rate_hz"]
-            rows = MAG_ROWS if stream == "mag" else IMU_ROWS if stream == "imu" else None
             key = (rate, t_a, rows)
             if key not in cache:
                 ts = self._times(rate, t_a, t_b)
                 cache[key] = (ts, self._interp(T, X, ts, rows) if len(ts) else None)
             ts, S = cache[key]
             if len(ts):
-                getattr(self, "_s_" + stream)(ts, S, t_a, t_b)
-            self.t_done_s[stream] = t_b
+                sample(ts, S, t_a, t_b)
+            done[stream] = t_b
         if t_b > self.t_done:
             self._ranging(T, X, self.t_done, t_b)
             self._ship_reports(self.t_done, t_b)
@@ -467,6 +471,20 @@ class World:
         if keep > 0:
             self._T, self._X = self._T[keep:], self._X[keep:]
             self._lo += keep
+
+    def _stream_table(self) -> list[tuple]:
+        """Per sensor stream, in `SENSOR_STREAMS` order: (name, delivered to agents, rate (Hz),
+        the history rows it needs (None: all), its sampler). Read from the config once, at the
+        first tick, not every tick (the config is fixed when the world is made)."""
+        table = self.__dict__.get("_streams")
+        if table is None:
+            table = self._streams = []
+            for stream in self.SENSOR_STREAMS:
+                rate = self.cfg["world"]["truth_rate_hz"] if stream == "truth_full" else \
+                    self.cfg["magnetometer" if stream == "mag" else stream]["rate_hz"]
+                rows = MAG_ROWS if stream == "mag" else IMU_ROWS if stream == "imu" else None
+                table.append((stream, stream in self.deliver, rate, rows, getattr(self, "_s_" + stream)))
+        return table
 
     def flush(self) -> None:
         """Sample every stream up to now (done before any log is read or written)."""
@@ -516,12 +534,16 @@ class World:
         self._split("compass", ts, {"heading_deg": h})
 
     def _specific_force(self, S, roll=None, pitch=None):
+        return self._specific_force_trig(S, roll, pitch)[:2]
+
+    def _specific_force_trig(self, S, roll=None, pitch=None):
+        """(R body -> NED, specific force in the body, (sin, cos) of roll and pitch)."""
         f = self._flat
         if roll is None:
             roll, pitch = f(S, H_ROLL), f(S, H_PITCH)
-        R = rot_body_to_ned(roll, pitch, f(S, H_YAW))
+        R, trig = rot_body_to_ned_trig(roll, pitch, f(S, H_YAW))
         acc = S[:, H_AN:H_AD + 1, :].transpose(0, 2, 1).reshape(-1, 3)    # column_stack of the three
-        return R, sensors.specific_force(acc, R)
+        return R, sensors.specific_force(acc, R), trig
 
     def _s_attitude(self, ts, S, t_a, t_b):
         _, fb = self._specific_force(S)
@@ -542,9 +564,9 @@ class World:
     def _s_imu(self, ts, S, t_a, t_b):
         f = self._flat
         roll, pitch = f(S, H_ROLL), f(S, H_PITCH)      # flattened once for both
-        R, fb = self._specific_force(S, roll, pitch)
+        R, fb, trig = self._specific_force_trig(S, roll, pitch)
         rates = np.empty((len(ts) * len(self.names), 3))
-        rates[:, 0], rates[:, 1], rates[:, 2] = body_rates(roll, pitch, f(S, H_DROLL), f(S, H_DPITCH), f(S, H_DYAW))
+        rates[:, 0], rates[:, 1], rates[:, 2] = body_rates_trig(trig, f(S, H_DROLL), f(S, H_DPITCH), f(S, H_DYAW))
         a, w = sensors.imu(fb, rates, R, self.lat_rad, self._vi(ts), self.errors, self.cfg["imu"], self.rngs["imu"])
         self._split("imu", ts, {"ax": a[:, 0], "ay": a[:, 1], "az": a[:, 2],
                                 "wx": w[:, 0], "wy": w[:, 1], "wz": w[:, 2]})
@@ -632,25 +654,44 @@ class World:
         pings = self._pings(t_a, t_b, interval, one_way)      # (t0, vehicle), each to every transponder
         if not pings and not (len(self.pending) and (self.pending[:, 3] <= t_b).any()):
             return                          # nothing sent, nothing due
-        P = X[:, H_N:H_D + 1, :].transpose(0, 2, 1)      # (T, N, 3) positions
+        # (T, rows * N) states: vehicle v's north, east, depth at step j are Xf[j, v + N * (0, 1, 2)]
+        # (H_N, H_E, H_D are rows 0-2), gathered in one index of a 2-d view
+        Xf = X.reshape(len(X), -1)
+        n_v = len(self.names)
 
         T_first, T_last, j_max = T[0], T[-1], len(T) - 1
         span = T[1:] - T[:-1]         # T[j] - T[j0] of every step, subtracted once per call, not per solve
 
-        def vehicles_at(t, vi):
+        ned = NED_COLS * n_v
+
+        def vehicles_at(t, vi, cols=None):
+            """(M, 3) positions of vehicles vi at times t (`cols`: their columns in Xf, if known)."""
             tc = _clip(t, T_first, T_last)       # held beyond the last step
             j0 = _clip(T.searchsorted(tc), 1, j_max) - 1
             w = ((tc - T[j0]) / span[j0])[:, None]
-            return P[j0, vi] * (1 - w) + P[j0 + 1, vi] * w
+            if cols is None:
+                cols = vi[:, None] + ned
+            j0 = j0[:, None]
+            return Xf[j0, cols] * (1 - w) + Xf[j0 + 1, cols] * w
 
         def beacons_at(t, bi):
             return self._beacon_placer(bi)(t)
 
-        # rows: t0, vehicle, beacon, and when the reply may have arrived (solve no earlier)
+        # rows: t0, vehicle, beacon, when the reply may have arrived (solve no earlier), and
+        # what the ping fixes already (`_depart`)
         legs = 1.0 if one_way else 2.0
         blocks = [self.pending] if len(self.pending) else []
+        plain, c_w = self._plain_ship, self.c_water
         for t0, i in pings:
-            new = np.empty((nb, 4))
+            if plain:
+                # in floats: the same numbers as the numpy rows below, without two dozen
+                # numpy calls on seven-element rows (None: a pair never solved yet)
+                est = self._first_look_floats(t0, i, legs)
+                if est is not None:
+                    blocks.append(self._ping_rows(t0, i, est, self._depart_floats(t0, i, T, X, cfg["turnaround_s"],
+                                                                                 one_way)))
+                    continue
+            new = np.empty((nb, PEND_COLS))
             new[:, 0], new[:, 1], new[:, 2] = t0, i, self._beacon_index
             # the pair's last solved path, moved on at most CLOSING_MPS since: an early
             # enough guess (a reply found not yet in is solved again when its time comes),
@@ -661,7 +702,11 @@ class World:
                 f = fresh.nonzero()[0]
                 d0[f] = np.linalg.norm(vehicles_at(new[f, 0], np.full(len(f), i)) - beacons_at(new[f, 0], f),
                                        axis=1)
-            new[:, 3] = t0 + legs * d0 / self.c_water - 0.05
+            new[:, 3] = t0 + legs * d0 / c_w - 0.05
+            if plain:
+                new[:, P_P0.start:] = self._depart_floats(t0, i, T, X, cfg["turnaround_s"], one_way)
+            else:
+                self._depart(new, vehicles_at(new[:1, 0], new[:1, 1].astype(int)), cfg["turnaround_s"], one_way)
             blocks.append(new)
         pend = blocks[0] if len(blocks) == 1 else np.concatenate(blocks)
         pend = pend[pend[:, 0] >= T[0]]     # older than the buffer: cannot be solved (should not happen)
@@ -669,17 +714,19 @@ class World:
         if not len(sel):
             self.pending = pend
             return
-        t0 = pend[sel, 0]
-        vi = pend[sel, 1].astype(int)
-        bi = pend[sel, 2].astype(int)
+        rows = pend[sel]
+        t0, p0, t2, b2 = rows[:, 0], rows[:, P_P0], rows[:, P_T2], rows[:, P_B2]
+        vi = rows[:, 1].astype(int)
+        bi = rows[:, 2].astype(int)
+
+        cols = vi[:, None] + ned
 
         def vehicle_at(t):
-            return vehicles_at(t, vi)
+            return vehicles_at(t, vi, cols)
 
-        beacon_at = self._beacon_placer(bi)
-        p0 = vehicle_at(t0)
-        t2, t3, path = acoustics.solve_replies(t0, p0, beacon_at, vehicle_at, self.c_water,
-                                               cfg["turnaround_s"], one_way)
+        # `acoustics.solve_replies`, its first half done when the ping was sent (`_depart`)
+        t3 = acoustics.reply_arrival(t2, b2, rows[:, P_T3], vehicle_at, self.c_water)
+        path = acoustics.reply_path(t0, t2, t3, self.c_water, cfg["turnaround_s"], one_way)
         self._last_path[vi, bi] = path
         self._last_path_t[vi, bi] = t0
         ready = t3 <= t_b
@@ -693,7 +740,7 @@ class World:
         self.pending = pend[stay]
         if not len(r):
             return
-        dz = np.abs(beacon_at(t2)[r, 2] - p0[r, 2])
+        dz = np.abs(b2[r, 2] - p0[r, 2])
         t0, vi, bi, t2, t3, path = t0[r], vi[r], bi[r], t2[r], t3[r], path[r]
         sin_el = dz / np.maximum(path, 1e-3)
         travel = (t3 - t2) if one_way else 0.5 * (t3 - t0 - cfg["turnaround_s"])
@@ -708,6 +755,115 @@ class World:
             self._emit(i, "ranges", {"t": tt, "beacon": beacon, "range_m": meas[k], "t_ping": t0[k]})
             self.logs[i].setdefault("ranges_truth", []).append(
                 {"t": tt, "beacon": beacon, "true_range_m": path[k], "outlier": outl[k].astype(int)})
+
+    def _depart(self, new: np.ndarray, p0: np.ndarray, turnaround_s: float, one_way: bool) -> None:
+        """Fill a ping's rows (one per transponder, `new`) with what the ping fixes: the vehicle
+        at t0 (p0, (1, 3)), when the reply leaves the transponder, where that is, and the first
+        guess of its arrival (`acoustics.reply_departure`). None of it depends on the vehicle's
+        track after t0, so it is worked out once, not again at every tick the reply is looked
+        for; it is the same number for number (element by element, the same operations)."""
+        placer = self._placer_all
+        if placer is None:
+            placer = self._placer_all = self._beacon_placer(np.arange(len(self.beacons)))
+        new[:, P_P0] = p0
+        t2, b2, t3 = acoustics.reply_departure(new[:, 0], new[:, P_P0], placer, self.c_water, turnaround_s,
+                                               one_way)
+        new[:, P_T2], new[:, P_B2], new[:, P_T3] = t2, b2, t3
+
+    @staticmethod
+    def _ping_rows(t0: float, i: int, est: list[float], dep: list[tuple]) -> np.ndarray:
+        """A ping's rows of `pending` (PEND_COLS values each) from its floats, in one conversion."""
+        flat = []
+        for j, (e, d) in enumerate(zip(est, dep)):
+            flat += (t0, i, j, e)
+            flat += d
+        return np.array(flat).reshape(len(est), PEND_COLS)
+
+    def _first_look_floats(self, t0: float, i: int, legs: float) -> list[float] | None:
+        """When to look first for the replies to vehicle i's ping at t0 (`_ranging`'s
+        estimate from the last solved paths, in floats), or None if a pair has no path yet."""
+        c_w, isfinite = self.c_water, math.isfinite
+        est = []
+        for p, pt in zip(self._last_path[i].tolist(), self._last_path_t[i].tolist()):
+            d0 = max(p - CLOSING_MPS * (t0 - pt), 0.0)     # NaN stays NaN, as np.maximum keeps it
+            if not isfinite(d0):
+                return None
+            est.append(t0 + legs * d0 / c_w - 0.05)
+        return est
+
+    def _depart_floats(self, t0: float, i: int, T: np.ndarray, X: np.ndarray,
+                       turnaround_s: float, one_way: bool) -> list[tuple]:
+        """`_depart` in plain floats, for a world whose ship (if any) `has_plain_states`: a
+        ping's few rows cost more in numpy calls than in arithmetic. The same IEEE operations
+        in the same order as `vehicles_at`, `_beacon_placer` and `acoustics.reply_departure`
+        (a distance is sqrt((dx*dx + dy*dy) + dz*dz), as np.add.reduce sums three)."""
+        sqrt, cos, sin, c_w = math.sqrt, math.cos, math.sin, self.c_water
+        # the vehicle at t0, as `vehicles_at` interpolates it
+        T_first, T_last, j_max = T.item(0), T.item(-1), len(T) - 1
+        tc = T_first if t0 < T_first else (T_last if t0 > T_last else t0)
+        j0 = min(max(int(T.searchsorted(tc)), 1), j_max) - 1
+        ta, tb = T.item(j0), T.item(j0 + 1)
+        w = (tc - ta) / (tb - ta)
+        u = 1 - w
+        pn, pe, pd = (X.item(j0, r, i) * u + X.item(j0 + 1, r, i) * w for r in (H_N, H_E, H_D))
+        fixed, ship, levers = self._depart_rows
+        states_of = self.ship.states_of if ship else None
+
+        def placed(ts):
+            """The ship's transponders (rows `ship`) at times ts, as `_beacon_placer` places them."""
+            out = []
+            for n, e, h, (lx, ly, lz) in zip(*states_of(ts), levers):
+                c, s_ = cos(h), sin(h)
+                out.append((n + c * lx - s_ * ly, e + s_ * lx + c * ly, lz))
+            return out
+
+        nb = len(self.beacons)
+        b = [None] * nb
+        for j, pos in fixed:
+            b[j] = pos
+        if ship:
+            # every transponder at t0: the ship's state once (a batch of equal times is its element)
+            first = states_of([t0])
+        if one_way:
+            t2 = [t0] * nb
+        else:
+            if ship:
+                for j, q in zip(ship, _placed_once(first, levers, cos, sin)):
+                    b[j] = q
+            t1 = []
+            for bn, be, bd in b:
+                dn, de, dd = bn - pn, be - pe, bd - pd
+                t1.append(t0 + sqrt(dn * dn + de * de + dd * dd) / c_w)
+            if ship:
+                for j, (bn, be, bd) in zip(ship, placed([t1[j] for j in ship])):     # fixed ones: t1 as before
+                    b[j] = (bn, be, bd)
+                    dn, de, dd = bn - pn, be - pe, bd - pd
+                    t1[j] = t0 + sqrt(dn * dn + de * de + dd * dd) / c_w
+            t2 = [t + turnaround_s for t in t1]
+        if ship:
+            at_t2 = _placed_once(first, levers, cos, sin) if one_way else placed([t2[j] for j in ship])
+            for j, q in zip(ship, at_t2):
+                b[j] = q
+        out = []
+        for t, (bn, be, bd) in zip(t2, b):
+            dn, de, dd = bn - pn, be - pe, bd - pd
+            out.append((pn, pe, pd, t, bn, be, bd, t + sqrt(dn * dn + de * de + dd * dd) / c_w))
+        return out        # per row: p0, t2, b2, t3 side by side (`PEND_COLS` from P_P0 on)
+
+    @property
+    def _plain_ship(self) -> bool:
+        return self.ship is None or self.ship.has_plain_states
+
+    @property
+    def _depart_rows(self):
+        """(fixed transponders as (row, (n, e, d)), the ship's rows, their levers (x, y, z))."""
+        rows = self.__dict__.get("_depart_rows_")
+        if rows is None:
+            fixed = [(j, tuple(self._beacon_pos[j].tolist())) for j in range(len(self.beacons))
+                     if self._beacon_fixed[j]]
+            ship = [j for j in range(len(self.beacons)) if not self._beacon_fixed[j]]
+            rows = self._depart_rows_ = (fixed, ship, [tuple(self._beacon_lever[j].tolist()) for j in ship])
+        return rows
 
     def _pings(self, t_a: float, t_b: float, interval: float, one_way: bool) -> list[tuple[float, int]]:
         """(t0, vehicle) of the interrogations in (t_a, t_b], by vehicle, then time; called with
@@ -895,6 +1051,13 @@ class World:
             write_csv(run_dir / "ship_truth.csv", self.ship_table(true=True))
         for name in self.names:
             write_vlog(run_dir / "vehicles" / name, self.vehicle_log(name))
+
+
+def _placed_once(state, levers, cos, sin) -> list[tuple[float, float, float]]:
+    """The ship's transponders for one ship state ([n], [e], [h]): each at its lever arm."""
+    (n,), (e,), (h,) = state
+    c, s_ = cos(h), sin(h)
+    return [(n + c * lx - s_ * ly, e + s_ * lx + c * ly, lz) for lx, ly, lz in levers]
 
 
 def first_order_filter(e: np.ndarray, a: float, z: np.ndarray, block: int = 64) -> tuple[np.ndarray, np.ndarray]:

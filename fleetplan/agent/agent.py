@@ -18,12 +18,14 @@ current does not leave the vehicle off its lane by lead * current / speed.
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from fleetplan.agent.controllers import (DepthGains, DepthState, HeadingGains, RpmFit, SpeedGains,
-                                         SpeedState, depth_control, heading_control, speed_control)
+                                         SpeedState, frozen_instance, depth_control, heading_control,
+                                         speed_control)
 from fleetplan.nav.onboard import OnboardConfig, OnboardFilter
 from fleetplan.vehicle_io import Actuators, SensorReading, arrival_order
 
@@ -145,10 +147,25 @@ class ShipFit:
 
     @staticmethod
     def _fit_rows(rows):
-        k = len(rows)
+        """`_fit_window` of the reports `rows`, remembered by their exact bits: the agents of one
+        process (the in-process dry run flies seven) hear the same ship reports, and a window
+        they share is fitted once rather than once per agent (a pure function of the rows)."""
         a = np.asarray(rows, float)
+        key = a.tobytes()
+        out = _FITS.get(key)
+        if out is None:
+            out = ShipFit._fit_window(a, rows)
+            if len(_FITS) >= _FITS_MAX:
+                _FITS.clear()
+            _FITS[key] = out
+        return out
+
+    @staticmethod
+    def _fit_window(a: np.ndarray, rows):
+        """The fit of the class doc on the reports `rows` (`a`: the same as an array)."""
+        k = len(rows)
         t, n, e = a[:, 0], a[:, 1], a[:, 2]
-        h = np.unwrap(a[:, 3])
+        h = _unwrap(a[:, 3], [r[3] for r in rows])
         t1 = t[-1]
         if k >= 3 and t1 - t[0] >= 5.0:
             A = np.column_stack([np.ones(k), t - t1])
@@ -172,12 +189,37 @@ class ShipFit:
         return (t1, float(sol[0]), float(sol[1]), hd, float(sol[2]), float(r), rms)
 
 
+_FITS: dict = {}      # exact bytes of a window of ship reports -> its fit (see `ShipFit._fit_rows`)
+_FITS_MAX = 64
+
+
+def _unwrap(h: np.ndarray, h_list: list) -> np.ndarray:
+    """np.unwrap(h) (`h_list`: the same angles as floats), bit for bit. Between two reports
+    a ship turns by far less than pi: no correction is due, and np.unwrap then returns h[0]
+    and each later h[i] plus its zero correction (+0.0), which this does without np.unwrap's
+    dozen array operations on a handful of values."""
+    if all(abs(b - a) < math.pi for a, b in zip(h_list, h_list[1:])):
+        out = h + 0.0
+        out[0] = h_list[0]
+        return out
+    return np.unwrap(h)
+
+
 def _arc(h1: float, r: float, dt):
     """Displacement (north, east) at unit speed over dt from heading h1 turning at r rad/s."""
-    dt = np.asarray(dt, float) if not isinstance(dt, float) else dt
+    if isinstance(dt, float):
+        # one time (the fit carried forward): math's sine and cosine give numpy's values on
+        # a float, without a numpy scalar per operation
+        if abs(r) < 1e-6:
+            return math.cos(h1) * dt, math.sin(h1) * dt
+        return (math.sin(h1 + r * dt) - math.sin(h1)) / r, -(math.cos(h1 + r * dt) - math.cos(h1)) / r
+    dt = np.asarray(dt, float)
     if abs(r) < 1e-6:
         return np.cos(h1) * dt, np.sin(h1) * dt
     return (np.sin(h1 + r * dt) - np.sin(h1)) / r, -(np.cos(h1 + r * dt) - np.cos(h1)) / r
+
+
+_stream_of = operator.itemgetter(0)     # a column block's stream
 
 
 def _without_beacons(block, ids) -> tuple:
@@ -286,7 +328,7 @@ class Agent:
         """`_read` from column blocks [(stream, column names, columns)]: the filter takes them
         whole (`OnboardFilter.process_columns`, no reading built per row); what the agent keeps
         for itself is taken from the same arrival order."""
-        streams = [b[0] for b in blocks]
+        streams = list(map(_stream_of, blocks))     # (a comprehension costs a frame per call)
         own = self._own_tps
         if own and "beacons" in streams:      # placed by this agent from its ship fit instead
             blocks = [_without_beacons(b, own) if b[0] == "beacons" else b for b in blocks]
@@ -419,7 +461,13 @@ class Agent:
                                         for tid, x, y, z in self.cfg.ship_transponders])
 
     def _control(self, now: float) -> None:
-        dt = self._ctl_dt if self._last_ctl_t is None else min(max(now - self._last_ctl_t, 1e-3), 1.0)
+        last = self._last_ctl_t
+        if last is None:
+            dt = self._ctl_dt
+        else:       # min(max(now - last, 1e-3), 1.0), as conditionals (see below)
+            dt = now - last
+            dt = 1e-3 if 1e-3 > dt else dt
+            dt = 1.0 if 1.0 < dt else dt
         self._last_ctl_t = now
         if self._desired is None:
             # all-stop: motor off, rudder and elevator amidships (the vehicle floats up)
@@ -435,9 +483,16 @@ class Agent:
         water = est.water_speed_mps
         if cfg.current_compensation and speed_ref > 0.2:
             # steer the heading whose water velocity plus the current makes good the course
+            # (the limits as conditionals: max(a, b) is `b if b > a else a`, min(a, b) is
+            # `b if b < a else a`, NaN and signed zeros included)
             c_perp = -est.current_north_mps * math.sin(heading_ref) + est.current_east_mps * math.cos(heading_ref)
-            s = max(-1.0, min(1.0, c_perp / max(speed_ref, 0.3)))
-            crab = max(-math.radians(cfg.max_crab_deg), min(math.radians(cfg.max_crab_deg), math.asin(s)))
+            s = c_perp / (0.3 if 0.3 > speed_ref else speed_ref)
+            s = s if s < 1.0 else 1.0
+            s = s if s > -1.0 else -1.0
+            lim = math.radians(cfg.max_crab_deg)
+            crab = math.asin(s)
+            crab = crab if crab < lim else lim
+            crab = crab if crab > -lim else -lim
             heading_ref -= crab
         self._heading_cmd = math.degrees(heading_ref) % 360.0
         # eq. 1-2 on the state when the command will act (`actuation_delay_s` on): heading and
@@ -450,7 +505,8 @@ class Agent:
         elevator, self._dstate = depth_control(cfg.depth, self._dstate, depth_ref, depth, pitch, dt)   # eq. 1
         measured = water if water > 0.05 else None
         rpm, self._sstate = speed_control(cfg.rpm_fit, cfg.speed, self._sstate, speed_ref, measured, dt)
-        self._command(Actuators(rpm=rpm, rudder_rad=rudder, elevator_rad=elevator))
+        self._command(frozen_instance(Actuators, {"rpm": rpm, "rudder_rad": rudder,
+                                                  "elevator_rad": elevator}))
 
     def _command(self, a: Actuators) -> None:
         self.actuators = a

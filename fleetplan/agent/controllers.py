@@ -22,6 +22,14 @@ def _clamp(v: float, lim: float) -> float:
     return lim if v > lim else -lim if v < -lim else v
 
 
+def frozen_instance(cls, fields: dict):
+    """cls(**fields) for a frozen dataclass of plain fields, without its __init__ setting each
+    through object.__setattr__ (a controller's new state at every control tick)."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(fields)
+    return obj
+
+
 def wrap_pi(a: float) -> float:
     return math.remainder(a, TWO_PI)
 
@@ -65,18 +73,21 @@ def depth_control(gains: DepthGains, state: DepthState, depth_ref_m: float, dept
     """
     e = depth_ref_m - depth_m
     p_term = gains.kp_depth * e
-    lim = gains.kp_pitch * gains.max_pitch_rad
-    p_term = _clamp(p_term, lim)
+    kp_pitch = gains.kp_pitch
+    lim = kp_pitch * gains.max_pitch_rad
+    p_term = lim if p_term > lim else -lim if p_term < -lim else p_term        # _clamp, inline
     integral = state.integral_m_s
-    i_term = gains.ki_depth * integral
-    raw = p_term + i_term - gains.kp_pitch * (pitch_ref_rad - pitch_rad)   # eq. 1
-    out = _clamp(raw, gains.max_elevator_rad)
+    ki = gains.ki_depth
+    i_term = ki * integral
+    raw = p_term + i_term - kp_pitch * (pitch_ref_rad - pitch_rad)   # eq. 1
+    lim = gains.max_elevator_rad
+    out = lim if raw > lim else -lim if raw < -lim else raw
     saturated_same_way = (raw != out) and (e * raw > 0)
-    if gains.ki_depth > 0 and not saturated_same_way and abs(e) < gains.integral_band_m:
+    if ki > 0 and not saturated_same_way and abs(e) < gains.integral_band_m:
         integral += e * dt_s
-        cap = gains.max_integral_rad / gains.ki_depth
-        integral = _clamp(integral, cap)
-    return out, DepthState(integral)
+        cap = gains.max_integral_rad / ki
+        integral = cap if integral > cap else -cap if integral < -cap else integral
+    return out, frozen_instance(DepthState, {"integral_m_s": integral})
 
 
 # -- heading: eq. 2 and Fig. 3 -----------------------------------------------------------------
@@ -175,7 +186,8 @@ def speed_control(fit: RpmFit, gains: SpeedGains, state: SpeedState, speed_ref_m
         return fit.rpm(speed_ref_mps), state
     e = speed_ref_mps - speed_measured_mps
     integral = state.integral_m
-    if gains.ki_trim > 0:
-        integral = _clamp(integral + e * dt_s, gains.max_trim_mps / gains.ki_trim)
-    trim = _clamp(gains.kp_trim * e + gains.ki_trim * integral, gains.max_trim_mps)
-    return fit.rpm(speed_ref_mps + trim), SpeedState(integral)
+    ki, max_trim = gains.ki_trim, gains.max_trim_mps
+    if ki > 0:
+        integral = _clamp(integral + e * dt_s, max_trim / ki)
+    trim = _clamp(gains.kp_trim * e + ki * integral, max_trim)
+    return fit.rpm(speed_ref_mps + trim), frozen_instance(SpeedState, {"integral_m": integral})

@@ -51,8 +51,11 @@ TWO_PI = 2.0 * math.pi
 _I = np.eye(NX)
 
 
+_remainder = math.remainder
+
+
 def wrap(a: float) -> float:
-    return math.remainder(a, TWO_PI)
+    return _remainder(a, TWO_PI)
 
 
 @dataclass(frozen=True)
@@ -223,19 +226,28 @@ def _q_times_dt(cfg: OnboardConfig, has_gyro: bool, dt: float) -> np.ndarray:
 
 def predict(state: NavState, dt: float, u: Controls, cfg: OnboardConfig) -> NavState:
     """Propagate by dt (eq. 5–6 with the model of eq. 14–19 extended; see the module docstring)."""
+    return _predict(state, dt, u.speed_mps, u.cos_pitch, u.dpsi_gyro_rad, u.has_gyro, cfg)
+
+
+_new_tuple = tuple.__new__     # NavState(t, x, P) without its generated __new__'s extra call
+
+
+def _predict(state: NavState, dt: float, speed_mps: float, cos_pitch: float, dpsi_gyro_rad: float,
+             has_gyro: bool, cfg: OnboardConfig) -> NavState:
+    """`predict` on the controls' fields (the filter's own loop: no Controls built per step)."""
     if dt <= 0.0:
         return state
     # the state as floats: the same double arithmetic as on the array's elements, without
     # numpy's cost per element
     n, e, psi, rho, k, cn, ce, b, kappa = state.x.tolist()
-    dpsi = u.dpsi_gyro_rad + rho * dt
+    dpsi = dpsi_gyro_rad + rho * dt
     psim = psi + 0.5 * dpsi
     c, s = math.cos(psim), math.sin(psim)
-    uc = u.speed_mps * u.cos_pitch
+    uc = speed_mps * cos_pitch
     v = k * uc
     xn = np.array((n + dt * (v * c + cn),            # eq. 14 (+ current)
                    e + dt * (v * s + ce),            # eq. 15 (+ current)
-                   wrap(psi + dpsi),                 # eq. 17, driven by the gyro when there is one
+                   _remainder(psi + dpsi, TWO_PI),   # eq. 17 (`wrap`), driven by the gyro when there is one
                    rho, k, cn, ce, b, kappa))
     F = _I.copy()                                  # eq. 7: identity but for these entries
     hdt = 0.5 * dt * dt
@@ -252,12 +264,14 @@ def predict(state: NavState, dt: float, u: Controls, cfg: OnboardConfig) -> NavS
     # along track (position is driven by it). np.dot: the same BLAS dgemm calls as `@` (the
     # same bits), without the ufunc machinery's cost per call on a 9x9
     Pn = np.dot(np.dot(F, state.P), F.T)
-    Pn += _q_times_dt(cfg, u.has_gyro, dt)
+    qdt = (cfg._qdt_gyro if has_gyro else cfg._qdt_free).get(dt)     # `_q_times_dt`'s cache, read here
+    Pn += qdt if qdt is not None else _q_times_dt(cfg, has_gyro, dt)
     q_speed = (k * cfg.speed_sigma_mps) ** 2 * cfg.speed_sample_s * dt
-    Pn[N, N] = Pn.item(N, N) + q_speed * c * c
-    Pn[E, E] = Pn.item(E, E) + q_speed * s * s
-    Pn[N, E] = Pn[E, N] = Pn.item(N, E) + q_speed * c * s
-    return NavState(state.t + dt, xn, Pn)
+    item = Pn.item
+    Pn[N, N] = item(N, N) + q_speed * c * c
+    Pn[E, E] = item(E, E) + q_speed * s * s
+    Pn[N, E] = Pn[E, N] = item(N, E) + q_speed * c * s
+    return _new_tuple(NavState, (state.t + dt, xn, Pn))
 
 
 def _scalar_update(state: NavState, h: np.ndarray | None, innovation: float, r: float,
@@ -274,7 +288,7 @@ def _scalar_update(state: NavState, h: np.ndarray | None, innovation: float, r: 
     Pn = ph[:, None] * ph
     Pn *= 1.0 / s
     np.subtract(P, Pn, out=Pn)
-    return NavState(state.t, x, Pn)
+    return _new_tuple(NavState, (state.t, x, Pn))
 
 
 def update_range(state: NavState, range_m: float, beacon_ned: tuple[float, float, float],
@@ -521,14 +535,17 @@ class OnboardFilter:
 
     # -- inputs -----------------------------------------------------------------------------
     def controls(self) -> Controls:
-        return Controls(self._speed, self._cos_pitch, self._dpsi, self._gyro_rate is not None)
+        return _new_tuple(Controls, (self._speed, self._cos_pitch, self._dpsi, self._gyro_rate is not None))
 
     def _advance(self, t: float) -> None:
         st = self.state
-        if self._gyro_rate is not None:
-            self._dpsi += self._gyro_rate * (t - self._gyro_t)
+        rate = self._gyro_rate
+        if rate is not None:
+            self._dpsi += rate * (t - self._gyro_t)
             self._gyro_t = t
-        self.state = predict(st, t - st.t, self.controls(), self.cfg)
+        # predict(st, dt, self.controls(), cfg), on the controls' fields
+        self.state = _predict(st, t - st.t, self._speed, self._cos_pitch, self._dpsi, rate is not None,
+                              self.cfg)
         self._dpsi = 0.0
 
     def set_beacon(self, beacon: str, north_m: float, east_m: float, depth_m: float,
@@ -541,10 +558,21 @@ class OnboardFilter:
         """`process` of one "beacons" reading at t per (id, north, east, depth, sigma) in
         `placements`, in order (the agent placing the ship's transponders from its fit),
         without building a reading and its dict for each."""
+        if type(placements) is not list:
+            placements = list(placements)
+        if not placements:
+            return
+        # `process` catches up before each reading; all are at t, so after the first the
+        # ping window and the state's time are settled and the later catch-ups do nothing
+        self._catch_up(t)
+        beacons = self._beacons
         for beacon, north_m, east_m, depth_m, sigma_m in placements:
-            self._catch_up(t)       # per reading, as `process` does
-            self.set_beacon(beacon, float(north_m), float(east_m), float(depth_m), t,
-                            sigma_m=float(sigma_m or 0.0))
+            track = beacons.get(beacon) if type(beacon) is str else None
+            if track is None:
+                self.set_beacon(beacon, float(north_m), float(east_m), float(depth_m), t,
+                                sigma_m=float(sigma_m or 0.0))
+            else:               # `set_beacon` on a known track, without a new one built per call
+                track.add(t, float(north_m), float(east_m), float(depth_m), float(sigma_m or 0.0))
 
     def process(self, reading: SensorReading) -> None:
         stream, row = reading
@@ -660,7 +688,9 @@ class OnboardFilter:
         for j in range(j0, j1):
             t = float(ts[j])
             if rate is not None and st is not None:
-                dpsi += rate * (t - max(gyro_t, st_t))
+                # max(gyro_t, st_t) as a conditional (the same value, NaN included): a call
+                # saved on the 20 Hz path
+                dpsi += rate * (t - (st_t if st_t > gyro_t else gyro_t))
             gyro_t = t
             rate = (float(wys[j]) * sr + float(wzs[j]) * cr) / div
         self._gyro_rate, self._gyro_t, self._dpsi = rate, gyro_t, dpsi
@@ -757,8 +787,8 @@ class OnboardFilter:
         self.stats["gps_used" if gate.accepted else "gps_rejected"] += 1
 
     def _lost(self) -> bool:
-        P = self.state.P
-        return P[N, N] + P[E, E] > 2.0 * self.cfg.lost_std_m ** 2
+        item = self.state.P.item       # the same doubles as P[N, N] and P[E, E], as floats
+        return item(N, N) + item(E, E) > 2.0 * self.cfg.lost_std_m ** 2
 
     def _on_ranges(self, t, row):
         cfg = self.cfg
@@ -860,19 +890,24 @@ class OnboardFilter:
         st = self.state
         if st is None:
             return None
-        u = self.controls()
+        speed, cos_pitch = self._speed, self._cos_pitch     # the controls' fields (`controls`)
         if t is not None and t > st.t:
-            if self._gyro_rate is not None:
-                u = u._replace(dpsi_gyro_rad=self._dpsi + self._gyro_rate * (t - self._gyro_t))
-            st = predict(st, t - st.t, u, self.cfg)
+            rate = self._gyro_rate
+            dpsi = self._dpsi if rate is None else self._dpsi + rate * (t - self._gyro_t)
+            st = _predict(st, t - st.t, speed, cos_pitch, dpsi, rate is not None, self.cfg)
         # the state as floats once (the same doubles as its elements), then `ground_velocity`'s
-        # arithmetic on them: one conversion instead of one per field
+        # arithmetic on them: one conversion instead of one per field; the three deviations
+        # as `NavState.std` takes them
         n, e, psi, _, k, cn, ce, b, kappa = st.x.tolist()
-        v = k * u.speed_mps * u.cos_pitch
+        v = k * speed * cos_pitch
         vn, ve = v * math.cos(psi) + cn, v * math.sin(psi) + ce
-        return NavEstimate(st.t, n, e, self._depth, math.degrees(psi) % 360.0, math.hypot(vn, ve),
-                           k * u.speed_mps, cn, ce, st.std(N), st.std(E), math.degrees(st.std(PSI)),
-                           vn, ve, k, math.degrees(b), kappa, self.fixed)
+        item, sqrt = st.P.item, math.sqrt
+        std_n, std_e = sqrt(max(item(N, N), 0.0)), sqrt(max(item(E, E), 0.0))
+        std_psi = sqrt(max(item(PSI, PSI), 0.0))
+        return _new_tuple(NavEstimate, (st.t, n, e, self._depth, math.degrees(psi) % 360.0,
+                                        math.hypot(vn, ve), k * speed, cn, ce, std_n, std_e,
+                                        math.degrees(std_psi), vn, ve, k, math.degrees(b), kappa,
+                                        self.fixed))
 
 
 # -- batch replay -------------------------------------------------------------------------------
