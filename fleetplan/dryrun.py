@@ -162,14 +162,18 @@ def _cores_and_load() -> tuple[int, float]:
     return cores, load
 
 
-WORLD_COST_AGENTS = 3.0   # the world's step costs about as much as this many agents' (bundled mission)
+# the first process's own round (the world's step, the link and the hand-over) costs about as
+# much as this many agents' steps (bundled mission: 6 of 7 agents in the second process flew
+# 1.03-1.06x faster than 5, measured alternately after the trims and the tick-ahead hand-over)
+WORLD_COST_AGENTS = 4.0
 
 
 def remote_agents(names: list[str], workers: int) -> list[str]:
     """The agents a second process steps (`workers` = 2): the later ones, enough that the
-    first process's share, the world's step and its own agents, takes about as long as the
-    second's (each tick costs the longer of the two plus the hand-over). Bundled mission: the
-    world's step as much as WORLD_COST_AGENTS agents', so 5 of 7 agents go to the second."""
+    first process's round (the world's step, the link, the hand-over and its own agents)
+    takes about as long as the second's tick (each tick costs the longer of the two). Bundled
+    mission: that round as much as WORLD_COST_AGENTS agents', so 6 of 7 agents go to the
+    second; a fleet of five or fewer goes there whole."""
     if workers < 2 or len(names) < 2:
         return []
     k = min(len(names), int(math.floor((len(names) + WORLD_COST_AGENTS) / 2.0 + 0.5)))

@@ -22,11 +22,11 @@ def _tables(result):
 
 
 def test_agents_in_a_second_process_fly_exactly_as_in_one():
-    plan = short_plan(5)
+    plan = short_plan(7)
     one = dry_run(plan, seed=3, workers=1)
     two = dry_run(plan, seed=3, workers=2)
-    # 4 in the second process, 1 beside the world's step in the first: both kinds compared
-    assert two.profile["agent_workers"] == 2 and len(two.profile["remote_agents"]) == 4
+    # 6 in the second process, 1 beside the world's step in the first: both kinds compared
+    assert two.profile["agent_workers"] == 2 and len(two.profile["remote_agents"]) == 6
     assert list(two.agents) == list(one.agents)
     a, b = _tables(one), _tables(two)
     for name in a:
@@ -76,8 +76,8 @@ def test_the_environment_chooses_the_processes_and_rejects_a_non_number(monkeypa
 
 def test_the_second_process_takes_the_later_agents_so_the_first_has_the_worlds_step_beside_the_rest():
     names = [f"auv{k}" for k in range(1, 8)]
-    assert remote_agents(names, 2) == names[2:]          # the world's step weighs ~3 agents
-    assert remote_agents(names[:4], 2) == names[:4]
+    assert remote_agents(names, 2) == names[1:]          # the first's round weighs ~4 agents
+    assert remote_agents(names[:5], 2) == names[:5]
     assert remote_agents(names, 1) == [] and remote_agents(names[:1], 2) == []
 
 
