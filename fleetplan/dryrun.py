@@ -36,9 +36,8 @@ from fleetplan.geomag import declination_deg
 from fleetplan.nav.onboard import OnboardConfig
 from fleetplan.plan import Plan, VehiclePlan, Waypoint
 from fleetplan.track import LocalTrack
-from fleetplan.vehicle_io import SensorReading
+from fleetplan.vehicle_io import REPORT_BYTES, SensorReading, node_report_row
 
-REPORT_BYTES = 32          # one nav report: name, t, position, depth, heading, speed, mode
 END_MARGIN_S = 300.0       # fly this long past the last planned time before giving up
 
 
@@ -324,7 +323,8 @@ class _Flight:
         reports; `more` when a report of the tick before (`prev`, not yet sent) may reach one of
         them by t."""
         inbox = self._take_remote(t)
-        self.more = prev is not None and self._may_arrive_by(prev[0], t, prev[1])
+        # the link's own bound on the reports of `prev` (sent at the start of the next round)
+        self.more = prev is not None and self.link.may_arrive_by(prev[1], self.rpos, prev[0], t)
         self.waited += self.more
         self.pool.start_tick(t, [self.world._take(i) for i in self.rindex], inbox,
                              {self.rpos[n] for n in due if n in self.rpos}, self.more)
@@ -349,7 +349,7 @@ class _Flight:
             self.pool.add_inbox(self._take_remote(now))
         elif any(when <= now and dst in self.rpos for when, dst, _ in sent):
             raise RuntimeError(f"dry run: a report of t = {t:.3f} s reached a remote agent by "
-                               f"t = {now:.3f} s unannounced (the link is faster than _may_arrive_by allows)")
+                               f"t = {now:.3f} s unannounced (faster than AcousticLink.may_arrive_by allows)")
 
     def _send_reports(self, t: float, due: frozenset) -> list:
         msgs, link, names, done, inbox = self.result.messages, self.link, self.names, self.done, self.inbox
@@ -363,8 +363,7 @@ class _Flight:
                 continue
             if not at:
                 at = {n: self.world.position(n, t) for n in names}
-            row = {"t": rep["t"], "name": src, "north_m": rep["north"], "east_m": rep["east"],
-                   "depth_m": rep["depth"], "heading_deg": rep["heading_deg"], "speed_mps": rep["speed"]}
+            row = node_report_row(src, rep)
             for dst in names:
                 if dst == src:
                     continue
@@ -377,26 +376,6 @@ class _Flight:
                 inbox.append(item)
                 sent.append(item)
         return sent
-
-    def _may_arrive_by(self, t: float, t_next: float, due: frozenset) -> bool:
-        """Whether a report sent at t by one of `due` may reach a remote agent by t_next: the
-        link's own bounds (a TDMA message takes at least a slot; the radio, between two nodes at
-        the surface, its latency), on the positions it will use."""
-        if not due:
-            return False
-        cfg, gap = self.link.cfg, t_next - t + 1e-9
-        if cfg["slot_s"] <= gap:
-            return True
-        if cfg["radio_latency_s"] > gap:
-            return False
-        from sim_stub.acoustic_link import SURFACE_DEPTH_M
-
-        def up(n: str) -> bool:
-            return self.world.position(n, t)[2] < SURFACE_DEPTH_M
-
-        # the senders first: under way, none of them is at the surface, and no receiver is looked up
-        senders = [n for n in due if up(n)]
-        return bool(senders) and any(up(d) and (d not in senders or len(senders) > 1) for d in self.rpos)
 
     def _take_remote(self, t: float) -> list | None:
         """The messages due by t to the child's agents, out of the inbox: [(position, [messages])]."""

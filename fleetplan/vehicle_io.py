@@ -10,6 +10,7 @@ Besides the sensor streams of `fleetplan.vlog.STREAMS`, a driver may deliver:
 - `ship`: `t, north_m, east_m, heading_deg, speed_mps` (the ship's reported position, received
   over the acoustic link or radio), and
 - `beacons`: transponder positions, as in `beacons.csv`.
+- `node_report`: another vehicle's nav report (`node_report_row`), as the fleet's link carries it.
 """
 
 from __future__ import annotations
@@ -21,6 +22,16 @@ from typing import NamedTuple, Protocol
 class SensorReading(NamedTuple):
     stream: str   # "compass", "depth", "ranges", "ship", ...
     row: dict     # column -> value, "t" included
+
+
+REPORT_BYTES = 32     # one nav report on the acoustic link: name, t, position, depth, heading, speed, mode
+
+
+def node_report_row(name: str, report: dict) -> dict:
+    """The `node_report` row its neighbours receive of vehicle `name`'s nav report (an agent's
+    `report()`: CONTRACTS.md's `nav` fields)."""
+    return {"t": report["t"], "name": name, "north_m": report["north"], "east_m": report["east"],
+            "depth_m": report["depth"], "heading_deg": report["heading_deg"], "speed_mps": report["speed"]}
 
 
 def arrival_order(blocks) -> tuple[list[int], list[int], list[int]]:

@@ -44,6 +44,26 @@ class AcousticLink:
         n = math.ceil((t - k * slot) / frame - 1e-12)
         return n * frame + k * slot
 
+    def may_arrive_by(self, srcs, dsts, t: float, t_by: float) -> bool:
+        """Whether a message sent at t by one of `srcs` could arrive at one of `dsts` (another
+        node) by t_by, whatever its size and luck: the modem takes at least a slot, the radio
+        (both ends at the surface at t) its latency. A bound: `send` may still say later or lost."""
+        srcs = list(srcs)
+        if not srcs:
+            return False
+        cfg, gap = self.cfg, t_by - t + 1e-9
+        if cfg["slot_s"] <= gap:
+            return True
+        if cfg["radio_latency_s"] > gap:
+            return False
+
+        def up(n: str) -> bool:
+            return self.position(n, t)[2] < SURFACE_DEPTH_M
+
+        # the senders first: under way none of them is at the surface, and no receiver is looked up
+        senders = [n for n in srcs if up(n)]
+        return bool(senders) and any(up(d) and (d not in senders or len(senders) > 1) for d in dsts)
+
     def send(self, msg_bytes: int, src: str, dst: str, t: float) -> float | None:
         """Arrival time of a message sent at t, or None if it is lost."""
         return self.deliver(msg_bytes, src, dst, t, self.position(src, t), self.position(dst, t))

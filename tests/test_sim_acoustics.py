@@ -106,3 +106,20 @@ def test_surfaced_vehicles_talk_by_radio():
     lk = link({"ship": [0, 0, 0], "a": [1000, 0, 0.0], "b": [0, 0, 0]})
     t = lk.send(200, "a", "ship", 3.0)
     assert t == pytest.approx(3.05)
+
+
+@pytest.mark.parametrize("depths", [(0.0, 0.0), (0.0, 10.0), (10.0, 0.0), (10.0, 10.0)])
+def test_the_link_bound_within_a_tick_holds_for_every_message_it_rules_out(depths):
+    # a dry run hands a tick over early only where this bound says no report can be in by then
+    lk = link({"ship": [0, 0, 0], "a": [40, 0, depths[0]], "b": [0, 30, depths[1]]})
+    for k in range(200):
+        t = 0.25 * k
+        for src, dst in (("a", "b"), ("b", "a")):
+            when = lk.send(32, src, dst, t)
+            possible = lk.may_arrive_by([src], [dst], t, t + 0.25)
+            if when is not None and when <= t + 0.25:
+                assert possible, (src, dst, t, when)
+    # both at the surface: the radio's latency is inside a tick; underwater nothing is
+    assert lk.may_arrive_by(["a"], ["b"], 0.0, 0.25) == (depths == (0.0, 0.0))
+    assert not lk.may_arrive_by([], ["b"], 0.0, 0.25)
+    assert not lk.may_arrive_by(["a"], ["a"], 0.0, 0.25)     # a node does not message itself

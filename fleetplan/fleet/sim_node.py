@@ -55,9 +55,8 @@ from fleetplan.fleet.faults import Fault, lose_time, muted, sim_overrides
 from fleetplan.fleet.lockstep import decode_act, encode_steps, step_message
 from fleetplan.fleet.retiming import retime_of_command
 from fleetplan.fleet.wire import dumps, payload_bytes
-from fleetplan.vehicle_io import Actuators
+from fleetplan.vehicle_io import REPORT_BYTES, Actuators, node_report_row
 
-REPORT_BYTES = 32
 END_MARGIN_S = 300.0
 STEP_TIMEOUT_S = 20.0
 START_WAIT_S = 5.0          # a MAVLink vehicle's start, awaited at its launch time (wall s)
@@ -417,8 +416,7 @@ class SimNode:
         if rep is None:
             return
         link = self.world.link
-        row = {"t": rep["t"], "name": n, "north_m": rep["north"], "east_m": rep["east"],
-               "depth_m": rep["depth"], "heading_deg": rep["heading_deg"], "speed_mps": rep["speed"]}
+        row = node_report_row(n, rep)
         for dst in active:
             if dst == n or dst in self.mav or muted(self.faults, dst, now):
                 continue
